@@ -3,10 +3,10 @@
 Reproduces and extends Gardner, Jia and Lin, "Batting Flying Objects to the Target in 2D".
 """
 
-from .arm import Arm
-from .plan import Plan, Status
-from .problem import Problem, ProblemError, default_problem, load_problem, problem_from_dict
-from .verify import resimulate, verify_plan
+from bat_opt.model.arm import Arm
+from bat_opt.plan import Plan, Status
+from bat_opt.problem import Problem, ProblemError, default_problem, load_problem, problem_from_dict
+from bat_opt.verify import resimulate, verify_plan
 
 __all__ = ["Arm", "Plan", "Status", "Problem", "ProblemError", "default_problem", "load_problem",
            "problem_from_dict", "resimulate", "verify_plan", "solve"]
@@ -16,6 +16,6 @@ __version__ = "0.1.0"
 
 def solve(problem: Problem, planner: str = "discretised", **options) -> Plan:
     """Plan a hit with the named planner (every planner returns a verified :class:`Plan`)."""
-    from .planners import get_planner
+    from bat_opt.planners import get_planner
 
     return get_planner(planner)(problem, **options)

@@ -15,10 +15,10 @@ from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 
-from .arm import ENERGY_MODELS, Arm
-from .constants import GRAVITY
-from .impact import IMPACT_MODELS
-from .objects import Circle, Ellipse, Flight, Polygon, polygon_problem
+from bat_opt.model.arm import ENERGY_MODELS, Arm
+from bat_opt.model.constants import GRAVITY
+from bat_opt.model.impact import IMPACT_MODELS
+from bat_opt.model.objects import Circle, Ellipse, Flight, Polygon, polygon_problem
 
 
 class ProblemError(ValueError):

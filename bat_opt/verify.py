@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .arm import contact_jacobian_n, link_dirs
-from .constants import CONSTRAINT_TOL, CONTACT_TOL, SAME_CONTACT_TOL, TARGET_TOL
-from .impact import contact_point_velocity, impulse, object_after
-from .plan import Plan, Status
-from .swing import swing_residuals
+from bat_opt.model.arm import contact_jacobian_n, link_dirs
+from bat_opt.model.constants import CONSTRAINT_TOL, CONTACT_TOL, SAME_CONTACT_TOL, TARGET_TOL
+from bat_opt.model.impact import contact_point_velocity, impulse, object_after
+from bat_opt.plan import Plan, Status
+from bat_opt.model.swing import swing_residuals
 
 
 @dataclass(frozen=True)

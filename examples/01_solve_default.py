@@ -11,7 +11,7 @@ the ellipse, applies the impact and flies the ellipse to its closest approach to
 """
 
 import bat_opt
-from bat_opt import discretised
+from bat_opt.planners import discretised
 
 problem = bat_opt.default_problem()
 print(f"Problem: {problem.name}. The ellipse is thrown from {problem.throw.position} with velocity "

@@ -18,10 +18,10 @@ import math
 from pathlib import Path
 
 import bat_opt
-from bat_opt import discretised
-from bat_opt.arm import energy
+from bat_opt.planners import discretised
+from bat_opt.model.arm import energy
 from bat_opt.problem import Model
-from bat_opt.swing import swing_residuals, timing
+from bat_opt.model.swing import swing_residuals, timing
 
 HERE = Path(__file__).resolve().parent
 

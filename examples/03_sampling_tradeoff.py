@@ -23,7 +23,7 @@ from pathlib import Path
 import numpy as np
 
 import bat_opt
-from bat_opt import discretised
+from bat_opt.planners import discretised
 
 HERE = Path(__file__).resolve().parent
 SAMPLES = (25, 50, 100, 200, 400, 800, 1600, 3200)

@@ -22,7 +22,7 @@ from pathlib import Path
 import numpy as np
 
 import bat_opt
-from bat_opt import discretised
+from bat_opt.planners import discretised
 
 HERE = Path(__file__).resolve().parent
 RUNS = 60

@@ -17,8 +17,8 @@ import time
 
 import numpy as np
 
-from bat_opt import discretised
-from bat_opt.random_problems import random_problems
+from bat_opt.planners import discretised
+from bat_opt.analysis.random_problems import random_problems
 from formulations import hit_state, prepare
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 80

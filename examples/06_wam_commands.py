@@ -21,9 +21,10 @@ from pathlib import Path
 
 import numpy as np
 
-from bat_opt import default_problem, discretised, load_problem
-from bat_opt.commands import build_commands
-from bat_opt.random_problems import random_problems
+from bat_opt import default_problem, load_problem
+from bat_opt.planners import discretised
+from bat_opt.trajectory.commands import build_commands
+from bat_opt.analysis.random_problems import random_problems
 from formulations import hit_state, prepare
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 100

@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 
 from bat_opt import load_problem
-from bat_opt.closed_loop import LoopSettings, format_summary, simulate, summarize
+from bat_opt.sim.closed_loop import LoopSettings, format_summary, simulate, summarize
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 40
 P = load_problem(Path(__file__).resolve().parent / "fig8a_pingpong.toml").with_task(hit_time=None)

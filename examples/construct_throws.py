@@ -27,8 +27,9 @@ import numpy as np
 from scipy.optimize import brentq
 
 import bat_opt
-from bat_opt.arm import Arm, bat_point, contact_jacobian_n, link_dirs
-from bat_opt.impact import contact_point_velocity, impulse, nWn_arm, object_after
+from bat_opt.model import objects
+from bat_opt.model.arm import Arm, bat_point, contact_jacobian_n, link_dirs
+from bat_opt.model.impact import contact_point_velocity, impulse, nWn_arm, object_after
 
 HERE = Path(__file__).resolve().parent
 G = 9.81
@@ -93,10 +94,10 @@ def fig7():
     v_lo, v_hi = vel[1] - 0.005 + G * t_hit, vel[1] + 0.005 + G * t_hit
     print(f"vy0 consistent with the printed y = 0.582: [{y_lo:.4f}, {y_hi:.4f}]; with vy = -2.91: "
           f"[{v_lo:.4f}, {v_hi:.4f}]. vy0 = 1.5 lies in both, so the file uses (-3.0, 1.5).")
-    f98 = bat_opt.objects.Flight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, 9.8).at(t_hit)
+    f98 = objects.Flight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, 9.8).at(t_hit)
     print(f"(With g = 9.8 instead, vy0 = 1.5 gives y(0.45) = {float(f98[1]):.5f} -> {float(f98[1]):.3f} and "
           f"vy(0.45) = {float(f98[3]):.4f}: the velocity exactly, the height one unit off.)")
-    flight = bat_opt.objects.Flight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, G)
+    flight = objects.Flight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, G)
     x, y, vx, vy, phi, w = (float(v) for v in flight.at(t_hit))
     print(f"Check: the file's throw at t = 0.45 gives position ({x:.4f}, {y:.4f}) -> ({x:.3f}, {y:.3f}), "
           f"velocity ({vx:.4f}, {vy:.4f}) -> ({vx:.1f}, {vy:.2f}), rotation {phi:.3f}, angular velocity "

@@ -22,12 +22,12 @@ from functools import lru_cache
 import casadi as ca
 import numpy as np
 
-from bat_opt import arm as A
-from bat_opt import impact as I
-from bat_opt import swing as S
-from bat_opt._math import rotate
-from bat_opt.arm import Arm
-from bat_opt.objects import Ellipse, flight_state
+from bat_opt.model import arm as A
+from bat_opt.model import impact as I
+from bat_opt.model import swing as S
+from bat_opt.model.backend import rotate
+from bat_opt.model.arm import Arm
+from bat_opt.model.objects import Ellipse, flight_state
 
 VARIABLES = ("s", "theta1", "theta2", "theta1_dot", "theta2_dot", "tau", "tau1", "tau2", "c", "t")
 PARAMETERS = ("x0", "y0", "vx0", "vy0", "angle0", "omega0", "t_fixed", "dx", "dy", "e", "m_o", "sigma_o",
@@ -119,7 +119,7 @@ def _model(st: Structure):
     g += [(k, v, -ca.inf, 0.0) for k, v in ineq.items()]
     g += [(k, v, 0.0, 0.0) for k, v in eq.items()]
     if st.brake:
-        from bat_opt.commands import braking_end
+        from bat_opt.trajectory.commands import braking_end
 
         (e1, e2), _ = braking_end(arm, th1, th2, th1d, th2d, a, nx, ny, c * P["m_o"])
         g += [("follow-through: theta1 stops inside Theta_1", e1, arm.theta1_range[0], arm.theta1_range[1]),

@@ -19,9 +19,9 @@ import time
 
 import numpy as np
 
-from bat_opt import discretised
+from bat_opt.planners import discretised
 from bat_opt.plan import Plan, Status
-from bat_opt.swing import timing
+from bat_opt.model.swing import timing
 from bat_opt.verify import verify_plan
 
 from ._nlp import PARAMETERS, VARIABLES, Structure, build

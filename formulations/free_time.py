@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import time
 
-from bat_opt import discretised
+from bat_opt.planners import discretised
 
 from ._solve import best_of, initial_point, select_starts
 

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from bat_opt import Arm
-from bat_opt import arm as A
-from bat_opt import impact as I
-from bat_opt import swing as S
-from bat_opt.objects import Ellipse
+from bat_opt.model import arm as A
+from bat_opt.model import impact as I
+from bat_opt.model import swing as S
+from bat_opt.model.objects import Ellipse
 
 ARM = Arm()
 RNG = np.random.default_rng(7)

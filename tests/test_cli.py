@@ -9,7 +9,7 @@ from pathlib import Path
 import pytest
 
 from bat_opt.cli import main
-from bat_opt.constants import TARGET_TOL
+from bat_opt.model.constants import TARGET_TOL
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))

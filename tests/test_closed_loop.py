@@ -7,8 +7,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from bat_opt import load_problem, world
-from bat_opt.closed_loop import (CATEGORIES, LoopSettings, PredictedFlight, ThrowOutcome, categorize,
+from bat_opt import load_problem
+from bat_opt.sim import world
+from bat_opt.sim.closed_loop import (CATEGORIES, LoopSettings, PredictedFlight, ThrowOutcome, categorize,
                                  simulate, summarize)
 
 EX = Path(__file__).resolve().parents[1] / "examples"

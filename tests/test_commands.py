@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 
 from bat_opt import Arm, default_problem
-from bat_opt.arm import energy, inverse_dynamics
+from bat_opt.model.arm import energy, inverse_dynamics
 from bat_opt.cli import main
-from bat_opt.commands import (HIT_POSITION_TOL, HIT_VELOCITY_TOL, LIMIT_RTOL, Limits, _ruckig_calculate,
+from bat_opt.trajectory.commands import (HIT_POSITION_TOL, HIT_VELOCITY_TOL, LIMIT_RTOL, Limits, _ruckig_calculate,
                               _ruckig_input, braking_distance, build_commands)
-from bat_opt.discretised import plan as discretised_plan
-from bat_opt.export import read, render
-from bat_opt.random_problems import random_problems
+from bat_opt.planners.discretised import plan as discretised_plan
+from bat_opt.trajectory.export import read, render
+from bat_opt.analysis.random_problems import random_problems
 from formulations import hit_state
 
 ARM = Arm()

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from bat_opt import world as W
-from bat_opt.estimation import (ConvergenceThreshold, EKFConfig, EstimationError, FlightEKF,
+from bat_opt.sim import world as W
+from bat_opt.sim.estimation import (ConvergenceThreshold, EKFConfig, EstimationError, FlightEKF,
                                 StepStatus, _drag, chi2_quantile, flight_step, wrap_angle)
 
 BALL = W.Drag.sphere(0.02)          # the Sec. V ping-pong ball: r = 20 mm, 2.7 g

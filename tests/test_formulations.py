@@ -7,9 +7,9 @@ from pathlib import Path
 import pytest
 
 from bat_opt import Status, default_problem, load_problem, resimulate, verify_plan
-from bat_opt.constants import TARGET_TOL
-from bat_opt.discretised import plan as discretised_plan
-from bat_opt.random_problems import random_problems
+from bat_opt.model.constants import TARGET_TOL
+from bat_opt.planners.discretised import plan as discretised_plan
+from bat_opt.analysis.random_problems import random_problems
 from formulations import free_time, hit_state
 from formulations import _nlp
 

@@ -11,11 +11,11 @@ import numpy as np
 import pytest
 
 from bat_opt import Arm, default_problem, resimulate
-from bat_opt.arm import contact_jacobian_n, energy, inverse_kinematics, link_dirs
-from bat_opt.discretised import evaluate
-from bat_opt.impact import contact_point_velocity, impulse, nWn_arm, object_after
-from bat_opt.objects import Flight
-from bat_opt.swing import timing
+from bat_opt.model.arm import contact_jacobian_n, energy, inverse_kinematics, link_dirs
+from bat_opt.planners.discretised import evaluate
+from bat_opt.model.impact import contact_point_velocity, impulse, nWn_arm, object_after
+from bat_opt.model.objects import Flight
+from bat_opt.model.swing import timing
 
 ARM = Arm()
 HALF_UNIT = 5e-4  # half a unit in the third decimal
@@ -231,7 +231,7 @@ def test_fig8b_hexagon_timing():
 
 
 def test_fig8a_needs_the_shorter_latency():
-    from bat_opt.swing import timing_bounds
+    from bat_opt.model.swing import timing_bounds
 
     lhs, rhs = timing_bounds(0.038, 2.262 - 3.0, 0.086, -3.276, *ARM.phi, 0.45 - 0.005)
     assert lhs > rhs
@@ -245,7 +245,7 @@ def test_fig6_optimal_state():
     which Figs. 5-6 do not print, so they are not compared (PAPER-NOTES.md)."""
     from dataclasses import replace
 
-    from bat_opt.discretised import plan
+    from bat_opt.planners.discretised import plan
 
     P = default_problem().with_task(planning_latency=0.0).with_settings(samples=20000)
     for model in ("rigid", "paper"):

@@ -14,7 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.text import Text
 
 from bat_opt import default_problem
-from bat_opt import discretised
+from bat_opt.planners import discretised
 from bat_opt.plan import Status
 from bat_opt.plotting import _REGION_COLUMNS, _pose_runs, _region_grid, plot_region
 from formulations import hit_state

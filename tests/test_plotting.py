@@ -10,8 +10,8 @@ import pytest
 from matplotlib.figure import Figure
 
 from bat_opt import default_problem, plotting
-from bat_opt.arm import bat_point
-from bat_opt.discretised import evaluate, plan
+from bat_opt.model.arm import bat_point
+from bat_opt.planners.discretised import evaluate, plan
 from bat_opt.plan import Status
 from bat_opt.plotting import plot_batting, plot_poses
 from bat_opt.problem import Throw

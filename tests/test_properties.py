@@ -15,14 +15,14 @@ from hypothesis import HealthCheck, assume, event, given, settings
 from hypothesis import strategies as st
 
 import bat_opt
-from bat_opt import discretised
-from bat_opt._math import cubic_roots, quadratic_roots
-from bat_opt.arm import (Arm, bat_point, contact_jacobian_n, energy, ik_residuals,
+from bat_opt.planners import discretised
+from bat_opt.model.backend import cubic_roots, quadratic_roots
+from bat_opt.model.arm import (Arm, bat_point, contact_jacobian_n, energy, ik_residuals,
                          inverse_kinematics, mass_matrix)
-from bat_opt.constants import (CONSTRAINT_TOL, CONTACT_TOL, DEGENERATE_LEAD, GRAVITY,
+from bat_opt.model.constants import (CONSTRAINT_TOL, CONTACT_TOL, DEGENERATE_LEAD, GRAVITY,
                                SAME_CONTACT_TOL, TARGET_TOL)
-from bat_opt.impact import impulse, nWn_arm, nWn_free, object_after, task_coefficients, task_roots
-from bat_opt.swing import lambdas, timing_bounds, velocity_set
+from bat_opt.model.impact import impulse, nWn_arm, nWn_free, object_after, task_coefficients, task_roots
+from bat_opt.model.swing import lambdas, timing_bounds, velocity_set
 from bat_opt.verify import check_plan, resimulate
 
 ARM = Arm()
@@ -416,7 +416,7 @@ def test_quadratic_roots_against_numpy(a, b, c, s):
 
 # ==== the discretised planner on random throws ==============================================
 
-from bat_opt.random_problems import build_throw as _build
+from bat_opt.analysis.random_problems import build_throw as _build
 
 
 def build_throw(hx, hy_frac, t_hit, *args):

@@ -18,11 +18,11 @@ import numpy as np
 import pytest
 
 from bat_opt import default_problem, load_problem
-from bat_opt.arm import inverse_dynamics
-from bat_opt.commands import (HIT_POSITION_TOL, HIT_VELOCITY_TOL, LIMIT_RTOL, Limits, SwingResult,
+from bat_opt.model.arm import inverse_dynamics
+from bat_opt.trajectory.commands import (HIT_POSITION_TOL, HIT_VELOCITY_TOL, LIMIT_RTOL, Limits, SwingResult,
                               build_commands, ruckig_swing)
-from bat_opt.discretised import plan as discretised_plan
-from bat_opt.toppra_swing import (END_TOL, MARGIN, ToppraSegment, hit_path, joint_time_bound, parametrize,
+from bat_opt.planners.discretised import plan as discretised_plan
+from bat_opt.trajectory.toppra_swing import (END_TOL, MARGIN, ToppraSegment, hit_path, joint_time_bound, parametrize,
                                   swing_constraints, toppra_swing)
 
 pytest.importorskip("toppra")

@@ -16,12 +16,13 @@ import numpy as np
 import pytest
 
 import bat_opt
-from bat_opt import discretised, world
-from bat_opt.constants import TARGET_TOL
-from bat_opt.objects import Flight
+from bat_opt.planners import discretised
+from bat_opt.sim import world
+from bat_opt.model.constants import TARGET_TOL
+from bat_opt.model.objects import Flight
 from bat_opt.problem import load_problem
 from bat_opt.verify import resimulate
-from bat_opt.world import (ActuationNoise, Camera, Drag, DragFlight, bat_truth, closest_approach_to,
+from bat_opt.sim.world import (ActuationNoise, Camera, Drag, DragFlight, bat_truth, closest_approach_to,
                            cross_vertical, drag_for, flight_derivative, flight_jacobian, propagate,
                            random_hand_throws, simulate_flight)
 

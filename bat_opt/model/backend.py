@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .constants import DEGENERATE_LEAD
+from bat_opt.model.constants import DEGENERATE_LEAD
 
 
 class _NumpyOps:

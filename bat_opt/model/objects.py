@@ -12,8 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._math import ops, rotate
-from .constants import GRAVITY
+from bat_opt.model.backend import ops, rotate
+from bat_opt.model.constants import GRAVITY
 
 
 @dataclass(frozen=True)
@@ -144,7 +144,7 @@ def polygon_problem(vertices) -> str | None:
         return "has repeated consecutive vertices"
     turn = e[:, 0] * np.roll(e, -1, axis=0)[:, 1] - e[:, 1] * np.roll(e, -1, axis=0)[:, 0]
     area2 = np.sum(v[:, 0] * np.roll(v, -1, axis=0)[:, 1] - np.roll(v, -1, axis=0)[:, 0] * v[:, 1])
-    from .constants import CONVEXITY_TOL
+    from bat_opt.model.constants import CONVEXITY_TOL
 
     if area2 < 0 and np.all(turn < -CONVEXITY_TOL):
         return "is clockwise; list the vertices counter-clockwise"

@@ -28,9 +28,9 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Patch
 
-from ._math import rotate
-from .arm import bat_point, link_dirs
-from .plan import Plan
+from bat_opt.model.backend import rotate
+from bat_opt.model.arm import bat_point, link_dirs
+from bat_opt.plan import Plan
 
 __all__ = ["plot_batting", "plot_poses", "plot_region", "plot_commands", "plot_simulation"]
 
@@ -241,7 +241,7 @@ def plot_poses(problem, times, samples: int | None = None, *, outlines: int = 4)
     the object's flight and the bat's reach around J1; ``outlines=0`` draws the poses alone.
     Both axes share the colour bar of hit time.
     """
-    from .discretised import evaluate
+    from bat_opt.planners.discretised import evaluate
 
     P = problem if samples is None else problem.with_settings(samples=int(samples))
     arm = P.arm
@@ -397,7 +397,7 @@ def _region_terms(problem, dtheta1, dtheta2, lam1, lam2, theta1_dot, budget):
     dimensionless, continuous away from the poles of r_k and >= 0 exactly where ``ok`` is (for
     the filled contour).
     """
-    from .swing import timing_bounds, timing_terms
+    from bat_opt.model.swing import timing_bounds, timing_terms
 
     arm = problem.arm
     (d1, d2), (w1, w2) = arm.phi, arm.omega
@@ -544,8 +544,8 @@ def plot_region(problem, hit_time: float, plans=(), samples: int | None = None,
     ``samples`` overrides the problem's number of contact samples. A hit time without feasible
     poses or without feasible states gives a figure that says why.
     """
-    from .discretised import evaluate
-    from .discretised import plan as discretised_plan
+    from bat_opt.planners.discretised import evaluate
+    from bat_opt.planners.discretised import plan as discretised_plan
 
     P = problem if samples is None else problem.with_settings(samples=int(samples))
     arm = P.arm
@@ -731,7 +731,7 @@ def plot_simulation(problem, results: dict, throws) -> Figure:
     one throw's estimated against true flight with the arm at the hit."""
     import math as _m
 
-    from .closed_loop import CLOSE, SUCCESS
+    from bat_opt.sim.closed_loop import CLOSE, SUCCESS
 
     fig = Figure(figsize=(12, 4.8), layout="constrained")
     ax, ax2 = fig.subplots(1, 2)

@@ -39,10 +39,10 @@ import numpy as np
 from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
-from .constants import CONTACT_TOL, GRAVITY
-from .objects import flight_state
-from .problem import ObjectSpec, Problem, Throw
-from .verify import Resimulation, closest_approach, resimulate
+from bat_opt.model.constants import CONTACT_TOL, GRAVITY
+from bat_opt.model.objects import flight_state
+from bat_opt.problem import ObjectSpec, Problem, Throw
+from bat_opt.verify import Resimulation, closest_approach, resimulate
 
 # --- constants -------------------------------------------------------------------------------
 

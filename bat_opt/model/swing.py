@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._math import cubic_roots, ops
-from .arm import Arm, contact_jacobian_n
+from bat_opt.model.backend import cubic_roots, ops
+from bat_opt.model.arm import Arm, contact_jacobian_n
 
 
 def lambdas(arm: Arm, theta1, theta2, a, nx, ny, v_bn):

@@ -25,10 +25,10 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from . import arm as A
-from .constants import CONSTRAINT_TOL
-from .plan import Plan
-from .verify import resimulate
+from bat_opt.model import arm as A
+from bat_opt.model.constants import CONSTRAINT_TOL
+from bat_opt.plan import Plan
+from bat_opt.verify import resimulate
 
 #: a sampled limit may be exceeded by this fraction (float round-off in the generators)
 LIMIT_RTOL = 1e-6
@@ -188,7 +188,7 @@ def paper_swing(problem, plan: Plan, limits: Limits) -> SwingResult:
 
 
 def toppra_swing(problem, plan: Plan, limits: Limits) -> SwingResult:
-    from .toppra_swing import toppra_swing as generate
+    from bat_opt.trajectory.toppra_swing import toppra_swing as generate
 
     return generate(problem, plan, limits)
 
@@ -212,7 +212,7 @@ def braking_end(arm: A.Arm, theta1, theta2, theta1_dot, theta2_dot, a, nx, ny, i
     """Where each joint comes to rest after the impact (numpy or CasADi): the post-impact rates
     of bat_opt.arm.joint_velocity_after, braked time-optimally under Phi and the jerk limits.
     Returns ((theta1_end, theta2_end), (theta1_dot+, theta2_dot+))."""
-    from ._math import ops
+    from bat_opt.model.backend import ops
 
     v = A.joint_velocity_after(arm, theta1, theta2, theta1_dot, theta2_dot, a, nx, ny, impulse)
     ends = []
@@ -226,7 +226,7 @@ def braking_distance(v0, a, j):
     """Distance to stop from rate v0 at zero acceleration, time-optimal under |a| and |j| (the
     profile of a Ruckig velocity-interface brake): v0^2 / 2a + v0 a / 2j when v0 >= a^2 / j, else
     v0^(3/2) / sqrt(j) (no constant-deceleration phase); continuous and C1 in v0 >= 0."""
-    from ._math import ops
+    from bat_opt.model.backend import ops
 
     o = ops(v0)
     return o.where(v0 >= a * a / j, v0 * v0 / (2.0 * a) + v0 * a / (2.0 * j), v0 * o.sqrt(o.fmax(v0, 0.0) / j))

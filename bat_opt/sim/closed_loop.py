@@ -24,13 +24,13 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from . import world
-from .commands import Limits, RuckigSegment, _ruckig_calculate, _ruckig_input, ruckig_swing
-from .estimation import ConvergenceThreshold, EKFConfig, FlightEKF, _rk4_translation
-from .world import drag_acceleration
-from .plan import Plan, Status
-from .planners import get_planner
-from .problem import Problem
+from bat_opt.sim import world
+from bat_opt.trajectory.commands import Limits, RuckigSegment, _ruckig_calculate, _ruckig_input, ruckig_swing
+from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF, _rk4_translation
+from bat_opt.sim.world import drag_acceleration
+from bat_opt.plan import Plan, Status
+from bat_opt.planners import get_planner
+from bat_opt.problem import Problem
 
 MODES = ("plan-once", "replan")
 #: RK4 step of the post-impact prediction [s]: RK4's h^4 error is ~1e-8 m over a 0.5 s flight

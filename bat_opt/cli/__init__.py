@@ -15,11 +15,11 @@ from pathlib import Path
 
 import numpy as np
 
-from . import __version__
-from .planners import PLANNERS
-from .problem import POLICIES, SWING_MODELS, ProblemError, default_problem, load_problem
-from .arm import ENERGY_MODELS
-from .impact import IMPACT_MODELS
+from bat_opt import __version__
+from bat_opt.planners import PLANNERS
+from bat_opt.problem import POLICIES, SWING_MODELS, ProblemError, default_problem, load_problem
+from bat_opt.model.arm import ENERGY_MODELS
+from bat_opt.model.impact import IMPACT_MODELS
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 
@@ -206,7 +206,7 @@ def cmd_solve(args) -> int:
     if args.hit_time is not None:
         problem = _as_flag(lambda: problem.with_task(hit_time=args.hit_time), "task", {"hit_time": args.hit_time})
     _check_plot_path(args.plot)
-    from . import solve
+    from bat_opt import solve
 
     plan = solve(problem, args.planner)
     if args.json:
@@ -215,7 +215,7 @@ def cmd_solve(args) -> int:
     else:
         print(_human(problem, plan))
     if args.plot:
-        from .plotting import plot_batting
+        from bat_opt.plotting import plot_batting
 
         _save(plot_batting(problem, plan), args.plot)
         if not args.json:
@@ -227,7 +227,7 @@ def cmd_poses(args) -> int:
     problem = _load(args)
     _as_flag(lambda: problem.with_task(hit_time=args.time), "task", {"hit_time": args.time}, {"hit_time": "--time"})  # > tau_p
     _check_plot_path(args.plot)
-    from .discretised import evaluate
+    from bat_opt.planners.discretised import evaluate
 
     st = evaluate(problem, [args.time], branches=("standard", "mirrored"), velocities=False)
     x, y, vx, vy, phi, w = (float(v) for v in problem.flight.at(args.time))
@@ -262,8 +262,8 @@ def cmd_poses(args) -> int:
             if step > 1:
                 print(f"  (every {step}th of {len(poses)} shown; --json lists all)")
     if args.plot:
-        from .discretised import scan_times
-        from .plotting import plot_poses
+        from bat_opt.planners.discretised import scan_times
+        from bat_opt.plotting import plot_poses
 
         if args.plot_times:
             t0, t1, n = args.plot_times
@@ -278,8 +278,8 @@ def cmd_poses(args) -> int:
 
 
 def cmd_compare(args) -> int:
-    from . import compare
-    from .random_problems import random_problems
+    from bat_opt.analysis import compare
+    from bat_opt.analysis.random_problems import random_problems
 
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
     bad = [p for p in planners if p not in compare.PLANNER_CHOICES]
@@ -312,7 +312,7 @@ def cmd_compare(args) -> int:
             w.writerows(dicts)
         print(f"rows      {args.csv}")
     if args.plot:
-        from .plotting import plot_region
+        from bat_opt.plotting import plot_region
 
         first = problems[0]
         name = first.name or "problem"
@@ -324,9 +324,9 @@ def cmd_compare(args) -> int:
 
 
 def cmd_export(args) -> int:
-    from . import solve
-    from .commands import build_commands
-    from .export import render
+    from bat_opt import solve
+    from bat_opt.trajectory.commands import build_commands
+    from bat_opt.trajectory.export import render
 
     fmt = args.format
     if args.out:
@@ -367,7 +367,7 @@ def cmd_export(args) -> int:
         sys.stdout.write(content)
     print(_export_summary(problem, plan, cmd, args.out), file=report)
     if args.plot:
-        from .plotting import plot_commands
+        from bat_opt.plotting import plot_commands
 
         _save(plot_commands(problem, plan, cmd), args.plot)
     return EXIT_OK if cmd.ok else EXIT_INFEASIBLE
@@ -394,7 +394,7 @@ def _export_summary(problem, plan, cmd, out) -> str:
 
 
 def cmd_simulate(args) -> int:
-    from .closed_loop import LoopSettings, format_summary, simulate, summarize
+    from bat_opt.sim.closed_loop import LoopSettings, format_summary, simulate, summarize
 
     if args.throws < 1:
         raise UsageError(f"--throws {args.throws}: must be >= 1")
@@ -421,7 +421,7 @@ def cmd_simulate(args) -> int:
         summaries.append(summarize(out, f"{args.planner}, {mode}"))
     key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape)
     if args.json:
-        from .closed_loop import PAPER_TABLE_II
+        from bat_opt.sim.closed_loop import PAPER_TABLE_II
 
         print(json.dumps({"problem": problem.name, "seed": args.seed, "summaries": summaries,
                           "paper_table_ii": PAPER_TABLE_II.get(key)}, indent=2, default=float))
@@ -430,7 +430,7 @@ def cmd_simulate(args) -> int:
               + (" (noiseless)" if args.noiseless else ""))
         print(format_summary(summaries, key))
     if args.plot:
-        from .plotting import plot_simulation
+        from bat_opt.plotting import plot_simulation
 
         _save(plot_simulation(problem, results, hand), args.plot)
     return EXIT_OK

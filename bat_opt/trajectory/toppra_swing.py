@@ -57,8 +57,8 @@ import time
 
 import numpy as np
 
-from . import arm as A
-from .commands import LIMIT_RTOL, Segment, SwingResult
+from bat_opt.model import arm as A
+from bat_opt.trajectory.commands import LIMIT_RTOL, Segment, SwingResult
 
 #: TOPP-RA grid intervals on [0, T] (measured trade-off above: about 2.7 ms a call, the duration
 #: within 0.05 % of a 400-interval grid, the between-grid overshoot (<= 1.2e-4) inside MARGIN)

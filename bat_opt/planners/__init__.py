@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from . import discretised
+from bat_opt.planners import discretised
 
 
 def _discretised(problem, hit_time=None, policy=None, max_hit_times=None, scan_from=0.0, **_):

@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from ._math import cross, ops, perp, quadratic_roots
-from .arm import Arm, contact_jacobian_n, link_dirs, mass_matrix
-from .constants import GRAVITY
+from bat_opt.model.backend import cross, ops, perp, quadratic_roots
+from bat_opt.model.arm import Arm, contact_jacobian_n, link_dirs, mass_matrix
+from bat_opt.model.constants import GRAVITY
 
 IMPACT_MODELS = ("rigid", "paper")
 

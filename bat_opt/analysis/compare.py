@@ -16,9 +16,9 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from . import discretised
-from .constants import TARGET_TOL
-from .planners import get_planner
+from bat_opt.planners import discretised
+from bat_opt.model.constants import TARGET_TOL
+from bat_opt.planners import get_planner
 
 #: energies closer than this count as equal [J] (the acceptance bound of the NLP issue)
 ENERGY_TIE = 1e-6

@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .problem import Problem, problem_from_dict
+from bat_opt.problem import Problem, problem_from_dict
 
 #: a convex hexagon about its centre of mass (Fig. 7's outline made convex)
 HEXAGON = [[-0.06362, -0.0142], [-0.01362, -0.0592], [0.03638, -0.0542], [0.06638, 0.0058],

@@ -58,8 +58,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .constants import GRAVITY
-from .world import drag_acceleration as _drag
+from bat_opt.model.constants import GRAVITY
+from bat_opt.sim.world import drag_acceleration as _drag
 
 #: Measurement sigmas are floored at these values so that a noiseless camera (sigma = 0) still
 #: gives an invertible innovation covariance [m], [rad]. They are far below any real camera's
@@ -249,7 +249,7 @@ class EKFConfig:
         :class:`~bat_opt.world.Drag` or None), the problem's gravity, the camera's sigmas; a
         circle's angle is not measured (its contacts do not depend on it; Sec. V ignored the
         ball's). ``overrides`` replace any field."""
-        from . import world
+        from bat_opt.sim import world
 
         camera = camera or world.Camera()
         obj = problem.object

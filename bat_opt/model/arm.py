@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ._math import dot, ops, wrap_into
-from .constants import GRAVITY
+from bat_opt.model.backend import dot, ops, wrap_into
+from bat_opt.model.constants import GRAVITY
 
 
 @dataclass(frozen=True)

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .commands import Commands
+from bat_opt.trajectory.commands import Commands
 
 FORMATS = ("csv", "json", "npz")
 JOINT_NAMES = ["wam_j1", "wam_j2", "wam_j3", "wam_j4"]

@@ -1,0 +1,7 @@
+"""``python -m bat_opt``: the ``bat-opt`` command line."""
+
+import sys
+
+from bat_opt.cli import main
+
+sys.exit(main())

@@ -1,0 +1,122 @@
+"""Record the tool's observable behaviour, or check it against a recording.
+
+A restructuring or a speed-up must not change a result. This script runs the command line
+(so it does not depend on the package's internal layout) on the example problems and on
+seeded random throws, and stores every JSON answer and exit code::
+
+    python benchmarks/behaviour.py record DIR     # before the change
+    python benchmarks/behaviour.py check DIR      # after: statuses equal, numbers within 1e-9
+
+Timings (any key that measures wall time) are ignored; every other number must agree within
+``--atol`` (default 1e-9), every string and status exactly.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+EXAMPLES = sorted(str(p.relative_to(ROOT)) for p in (ROOT / "examples").glob("*.toml"))
+# keys that hold wall-clock measurements; everything else is a result
+TIMING = re.compile(r"(solve_time|time_fixed|_ms$|time_ratio|wall|elapsed|planning_time)")
+
+
+def _runs() -> dict[str, list[str]]:
+    runs = {
+        "compare": ["compare", *EXAMPLES, "--random", "150", "--seed", "5",
+                    "--planners", "discretised,nlp,discretised-min-energy", "--json"],
+    }
+    for problem in [None, *EXAMPLES]:
+        name = "default" if problem is None else Path(problem).stem
+        extra = [] if problem is None else [problem]
+        for planner in ("discretised", "nlp", "nlp-free-time"):
+            runs[f"solve-{name}-{planner}"] = ["solve", *extra, "--planner", planner, "--json"]
+        for planner in ("discretised", "nlp"):
+            runs[f"export-{name}-{planner}"] = ["export", *extra, "--planner", planner,
+                                                "--swing-model", "jerk-limited",
+                                                "--format", "json"]
+    return runs
+
+
+def _bat_opt() -> list[str]:
+    exe = Path(sys.executable).with_name("bat-opt")
+    return [str(exe)] if exe.exists() else [sys.executable, "-m", "bat_opt.cli"]
+
+
+def record(directory: Path) -> None:
+    directory.mkdir(parents=True, exist_ok=True)
+    for name, args in _runs().items():
+        proc = subprocess.run([*_bat_opt(), *args], cwd=ROOT, capture_output=True, text=True)
+        try:
+            output = json.loads(proc.stdout) if proc.stdout.strip() else None
+        except json.JSONDecodeError:
+            output = {"unparsed": proc.stdout}
+        (directory / f"{name}.json").write_text(
+            json.dumps({"args": args, "returncode": proc.returncode, "output": output}))
+        print(f"{name:45s} exit {proc.returncode}", flush=True)
+
+
+def _diff(a, b, path: str, atol: float, out: list[str]) -> None:
+    if isinstance(a, dict) and isinstance(b, dict):
+        for key in sorted(set(a) | set(b)):
+            if TIMING.search(key):
+                continue
+            if key not in a or key not in b:
+                out.append(f"{path}.{key}: present in only one")
+                continue
+            _diff(a[key], b[key], f"{path}.{key}", atol, out)
+    elif isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            out.append(f"{path}: length {len(a)} != {len(b)}")
+            return
+        for i, (x, y) in enumerate(zip(a, b)):
+            _diff(x, y, f"{path}[{i}]", atol, out)
+    elif isinstance(a, bool) or isinstance(b, bool) or isinstance(a, str) or a is None:
+        if a != b:
+            out.append(f"{path}: {a!r} != {b!r}")
+    elif isinstance(a, (int, float)) and isinstance(b, (int, float)):
+        if math.isnan(a) and math.isnan(b):
+            return
+        if not abs(a - b) <= atol * max(1.0, abs(a)):
+            out.append(f"{path}: {a!r} != {b!r} (diff {abs(a - b):.3g})")
+    elif a != b:
+        out.append(f"{path}: {a!r} != {b!r}")
+
+
+def check(directory: Path, atol: float) -> int:
+    with_diffs = 0
+    for name, args in _runs().items():
+        reference = json.loads((directory / f"{name}.json").read_text())
+        proc = subprocess.run([*_bat_opt(), *args], cwd=ROOT, capture_output=True, text=True)
+        output = json.loads(proc.stdout) if proc.stdout.strip() else None
+        diffs: list[str] = []
+        if proc.returncode != reference["returncode"]:
+            diffs.append(f"exit {proc.returncode} != {reference['returncode']}")
+        _diff(reference["output"], output, "", atol, diffs)
+        print(f"{name:45s} {'same' if not diffs else f'{len(diffs)} differences'}", flush=True)
+        for line in diffs[:10]:
+            print(f"    {line}")
+        with_diffs += bool(diffs)
+    print(f"{with_diffs} of {len(_runs())} runs differ")
+    return 1 if with_diffs else 0
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("action", choices=["record", "check"])
+    parser.add_argument("directory", type=Path)
+    parser.add_argument("--atol", type=float, default=1e-9)
+    args = parser.parse_args()
+    if args.action == "record":
+        record(args.directory)
+        return 0
+    return check(args.directory, args.atol)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
