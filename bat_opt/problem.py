@@ -17,15 +17,16 @@ from pathlib import Path
 
 from bat_opt.model.arm import ENERGY_MODELS, Arm
 from bat_opt.model.constants import GRAVITY
+from bat_opt.model.flight import Flight, FreeFlight, reach_window
 from bat_opt.model.impact import IMPACT_MODELS
-from bat_opt.model.objects import Circle, Ellipse, Flight, Polygon, polygon_problem
+from bat_opt.model.shapes import SHAPES, Shape, ShapeError
+from bat_opt.model.swing import swing_budget
 
 
 class ProblemError(ValueError):
     """Invalid problem input; the message names the key, the value and what is allowed."""
 
 
-SHAPES = ("ellipse", "circle", "polygon")
 POLICIES = ("earliest", "min-energy")
 SWING_MODELS = ("paper", "jerk-limited")
 BRANCHES = ("auto", "standard", "mirrored")
@@ -33,30 +34,11 @@ BRANCHES = ("auto", "standard", "mirrored")
 
 @dataclass(frozen=True)
 class ObjectSpec:
-    shape: str                                   #: "ellipse" | "circle" | "polygon"
-    mass: float                                  #: m_o [kg]
-    inertia: float                               #: sigma_o about the centre of mass [kg m^2]
-    semi_axes: tuple[float, float] | None = None  #: ellipse: along body x, body y [m]
-    radius: float | None = None                   #: circle [m]
-    vertices: tuple[tuple[float, float], ...] | None = None  #: polygon, CCW about the COM [m]
+    """The flying object: its outline and its inertia."""
 
-    @property
-    def geometry(self):
-        if self.shape == "ellipse":
-            return Ellipse(*self.semi_axes)
-        if self.shape == "circle":
-            return Circle(self.radius)
-        return Polygon(self.vertices)
-
-
-@dataclass(frozen=True)
-class Throw:
-    """The object's state at t = 0, when planning starts."""
-
-    position: tuple[float, float]          #: centre of mass [m]
-    velocity: tuple[float, float]          #: [m/s]
-    angle: float = 0.0                     #: body frame rotation [rad]
-    angular_velocity: float = 0.0          #: [rad/s]
+    shape: Shape      #: the outline (a registered :class:`bat_opt.model.shapes.Shape`)
+    mass: float       #: m_o [kg]
+    inertia: float    #: sigma_o about the centre of mass [kg m^2]
 
 
 @dataclass(frozen=True)
@@ -133,24 +115,44 @@ class Wam:
 
 @dataclass(frozen=True)
 class Problem:
+    """A batting problem: the object and its incoming flight, the task, the arm and the models.
+
+    ``flight`` is the object's flight from t = 0, when planning starts: the drag-free flight of
+    the problem file's ``[throw]`` table, or any :class:`bat_opt.model.flight.Flight` (the
+    closed loop plans on its filter's prediction with drag, :meth:`with_flight`).
+    """
+
     object: ObjectSpec
-    throw: Throw
+    flight: Flight
     task: Task
     arm: Arm = field(default_factory=Arm)
     model: Model = field(default_factory=Model)
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     name: str = ""
     wam: Wam = field(default_factory=Wam)
-    #: the incoming flight, if not the drag-free flight of ``throw`` (the closed loop plans on
-    #: an estimator's prediction with drag); anything with Flight's ``at`` and ``reach_interval``
-    flight_model: object = None
+
+    def with_flight(self, flight: Flight) -> "Problem":
+        """The same problem with another incoming flight."""
+        return replace(self, flight=flight)
+
+    def swing_budget(self, t_hit):
+        """tau_max - tau_p: the longest swing (30) allows for a hit at ``t_hit`` [s]."""
+        return swing_budget(t_hit, self.task.planning_latency)
 
     @property
-    def flight(self):
-        if self.flight_model is not None:
-            return self.flight_model
-        t = self.throw
-        return Flight(t.position, t.velocity, t.angle, t.angular_velocity, self.model.gravity)
+    def reach_radius(self) -> float:
+        """Largest distance from J1 at which the object's centre can touch the bat [m]."""
+        return self.arm.reach + self.object.shape.bounding_radius
+
+    def reach_window(self):
+        """(t_in, t_out): when the flight is within :attr:`reach_radius` of J1, or None."""
+        return reach_window(self.flight, self.reach_radius)
+
+    @property
+    def contact_samples(self) -> int:
+        """The planner setting that sets the object's contact samples (``samples`` or
+        ``vertex_normals``, as its shape's ``sampling`` says)."""
+        return getattr(self.planner, self.object.shape.sampling)
 
     @property
     def branch(self) -> str:
@@ -198,13 +200,12 @@ def _choice(options):
 _ANY = (lambda v: True, "")
 
 _OBJECT = {
-    "shape": ("str", _choice(SHAPES), True),
+    "shape": ("str", _choice(tuple(SHAPES)), True),
     "mass": ("float", _pos("kg"), True),
     "inertia": ("float", _pos("kg m^2"), True),
-    "semi_axes": ("vec2", (lambda v: v[0] > 0 and v[1] > 0, "both semi-axes must be > 0 m"), False),
-    "radius": ("float", _pos("m"), False),
-    "vertices": ("vertices", _ANY, False),
 }
+# every registered shape's parameters (a key shared by two shapes has one kind)
+_OBJECT.update({key: (kind, _ANY, False) for cls in SHAPES.values() for key, kind in cls.keys.items()})
 _THROW = {
     "position": ("vec2", _ANY, True),
     "velocity": ("vec2", _ANY, True),
@@ -328,6 +329,43 @@ def _check_task(task: Task) -> Task:
     return task
 
 
+def _object(data) -> ObjectSpec:
+    """[object]: the shape named by ``shape``, built from its own keys (the registry's)."""
+    if not isinstance(data, dict):
+        raise ProblemError(f"object = {_fmt(data)}: must be a table")
+    unknown = sorted(set(data) - set(_OBJECT))
+    if unknown:
+        raise ProblemError(f"object.{unknown[0]}: unknown key; allowed keys are {', '.join(_OBJECT)}")
+    values = {}
+    for key, (kind, (check, msg), required) in _OBJECT.items():
+        if key not in data or data[key] is None:
+            if required:
+                raise ProblemError(f"object.{key}: missing; it has no default")
+            continue
+        v = _coerce(f"object.{key}", kind, data[key])
+        if not check(v):
+            raise ProblemError(f"object.{key} = {_fmt(data[key])}: {msg}")
+        values[key] = v
+    cls = SHAPES[values["shape"]]
+    takes = ", ".join(f"object.{k}" for k in cls.keys)
+    for key in cls.keys:
+        if key not in values:
+            raise ProblemError(f"object.{key}: missing; required for shape = \"{cls.kind}\"")
+    for key in values:
+        if key not in _OBJECT_COMMON and key not in cls.keys:
+            raise ProblemError(f"object.{key}: not used by shape = \"{cls.kind}\" (it takes {takes})")
+    try:
+        shape = cls.from_keys(**{k: values[k] for k in cls.keys})
+    except ShapeError as e:
+        v = values[e.key]
+        shown = [list(p) for p in v] if cls.keys[e.key] == "vertices" else _fmt(data[e.key])
+        raise ProblemError(f"object.{e.key} = {shown}: {e.why}") from None
+    return ObjectSpec(shape, values["mass"], values["inertia"])
+
+
+_OBJECT_COMMON = ("shape", "mass", "inertia")
+
+
 def problem_from_dict(data: dict, name: str = "") -> Problem:
     """Validate a parsed problem (the TOML's tables) into a :class:`Problem`."""
     if not isinstance(data, dict):
@@ -338,24 +376,15 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     for t in _REQUIRED_TABLES:
         if t not in data:
             raise ProblemError(f"[{t}]: missing table; it has no default")
-    obj = _build(ObjectSpec, data["object"], "object", _OBJECT)
-    need = {"ellipse": "semi_axes", "circle": "radius", "polygon": "vertices"}[obj.shape]
-    if getattr(obj, need) is None:
-        raise ProblemError(f"object.{need}: missing; required for shape = \"{obj.shape}\"")
-    for other in ("semi_axes", "radius", "vertices"):
-        if other != need and getattr(obj, other) is not None:
-            raise ProblemError(f"object.{other}: not used by shape = \"{obj.shape}\" (it takes object.{need})")
-    if obj.shape == "polygon":
-        why = polygon_problem(obj.vertices)
-        if why:
-            raise ProblemError(f"object.vertices = {[list(p) for p in obj.vertices]}: {why}")
-    throw = _build(Throw, data["throw"], "throw", _THROW)
+    obj = _object(data["object"])
+    throw = _build(FreeFlight, data["throw"], "throw", _THROW)
     task = _check_task(_build(Task, data["task"], "task", _TASK))
     arm = _build(Arm, data.get("arm", {}), "arm", _ARM)
     model = _build(Model, data.get("model", {}), "model", _MODEL)
+    flight = replace(throw, g=model.gravity)
     planner = _build(PlannerSettings, data.get("planner", {}), "planner", _PLANNER)
     wam = _build(Wam, data.get("wam", {}), "wam", _WAM)
-    problem = Problem(obj, throw, task, arm, model, planner, name, wam)
+    problem = Problem(obj, flight, task, arm, model, planner, name, wam)
     t1, t2 = task.initial_pose
     lo, hi = arm.theta1_range
     if not lo <= t1 <= hi:

@@ -16,6 +16,7 @@ import numpy as np
 
 from bat_opt.model.arm import contact_jacobian_n, link_dirs
 from bat_opt.model.constants import CONSTRAINT_TOL, CONTACT_TOL, SAME_CONTACT_TOL, TARGET_TOL
+from bat_opt.model.flight import closest_approach
 from bat_opt.model.impact import contact_point_velocity, impulse, object_after
 from bat_opt.plan import Plan, Status
 from bat_opt.model.swing import swing_residuals
@@ -33,20 +34,6 @@ class Resimulation:
     angular_velocity_after: float
     flight_time: float            #: hit to closest approach [s]
     target_error: float           #: closest approach of the centre to the target [m]
-
-
-def closest_approach(ox, oy, Vx, Vy, dx, dy, g):
-    """min over t >= 0 of |o + V t - (0, g t^2 / 2) - d|: (t, distance). d/dt of the square is a
-    cubic in t."""
-    ex, ey = ox - dx, oy - dy
-    # (ex + Vx t) Vx + (ey + Vy t - g t^2/2)(Vy - g t) = 0; numpy.roots (eigenvalues), not the
-    # planner's closed-form cubic solver, so the check does not share its numerics
-    r = np.roots([0.5 * g * g, -1.5 * g * Vy, Vx * Vx + Vy * Vy - g * ey, ex * Vx + ey * Vy])
-    roots = r[np.abs(r.imag) <= 1e-9 * (1.0 + np.abs(r))].real
-    ts = np.concatenate([[0.0], roots[np.isfinite(roots) & (roots >= 0)]])
-    dist = np.hypot(ex + Vx * ts, ey + Vy * ts - 0.5 * g * ts * ts)
-    j = int(np.argmin(dist))
-    return float(ts[j]), float(dist[j])
 
 
 def _effective_nWn(arm, th1, th2, a, nx, ny, m_o, sigma_o, rx, ry, model):
@@ -85,7 +72,7 @@ def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
     # the bat line's normal that points to the object's side is the contact's inward normal
     side = np.sign(-s12 * (x - j2x) + c12 * (y - j2y))
     nx, ny = -s12 * side, c12 * side
-    rx, ry = (float(v) for v in P.object.geometry.support(phi, nx, ny))
+    rx, ry = (float(v) for v in P.object.shape.support(phi, nx, ny))
     px, py = x + rx, y + ry
     gap = nx * (px - j2x) + ny * (py - j2y)  # 0 when the boundary just touches the bat line
     a = c12 * (px - j2x) + s12 * (py - j2y)

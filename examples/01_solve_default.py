@@ -14,8 +14,8 @@ import bat_opt
 from bat_opt.planners import discretised
 
 problem = bat_opt.default_problem()
-print(f"Problem: {problem.name}. The ellipse is thrown from {problem.throw.position} with velocity "
-      f"{problem.throw.velocity}, spinning at {problem.throw.angular_velocity} rad/s; the target is "
+print(f"Problem: {problem.name}. The ellipse is thrown from {problem.flight.position} with velocity "
+      f"{problem.flight.velocity}, spinning at {problem.flight.angular_velocity} rad/s; the target is "
       f"{problem.task.target}; the arm starts at rest at {problem.task.initial_pose}.")
 print(f"Models: impact '{problem.model.impact}', energy '{problem.model.energy}'; "
       f"{problem.planner.samples} contact samples per hit time, policy '{problem.planner.policy}'.\n")

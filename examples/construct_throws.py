@@ -27,7 +27,7 @@ import numpy as np
 from scipy.optimize import brentq
 
 import bat_opt
-from bat_opt.model import objects
+from bat_opt.model.flight import FreeFlight
 from bat_opt.model.arm import Arm, bat_point, contact_jacobian_n, link_dirs
 from bat_opt.model.impact import contact_point_velocity, impulse, nWn_arm, object_after
 
@@ -94,10 +94,10 @@ def fig7():
     v_lo, v_hi = vel[1] - 0.005 + G * t_hit, vel[1] + 0.005 + G * t_hit
     print(f"vy0 consistent with the printed y = 0.582: [{y_lo:.4f}, {y_hi:.4f}]; with vy = -2.91: "
           f"[{v_lo:.4f}, {v_hi:.4f}]. vy0 = 1.5 lies in both, so the file uses (-3.0, 1.5).")
-    f98 = objects.Flight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, 9.8).at(t_hit)
+    f98 = FreeFlight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, 9.8).at(t_hit)
     print(f"(With g = 9.8 instead, vy0 = 1.5 gives y(0.45) = {float(f98[1]):.5f} -> {float(f98[1]):.3f} and "
           f"vy(0.45) = {float(f98[3]):.4f}: the velocity exactly, the height one unit off.)")
-    flight = objects.Flight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, G)
+    flight = FreeFlight((1.9, 0.9), (-3.0, 1.5), 0.0, 10.0, G)
     x, y, vx, vy, phi, w = (float(v) for v in flight.at(t_hit))
     print(f"Check: the file's throw at t = 0.45 gives position ({x:.4f}, {y:.4f}) -> ({x:.3f}, {y:.3f}), "
           f"velocity ({vx:.4f}, {vy:.4f}) -> ({vx:.1f}, {vy:.2f}), rotation {phi:.3f}, angular velocity "
@@ -116,7 +116,7 @@ def fig7():
     print(f"  turns {np.round(turns(ccw), 5).tolist()} (all > 0: convex, counter-clockwise)")
 
     P = bat_opt.load_problem(HERE / "fig7_polygon.toml")
-    for label, verts in (("centroid as centre (the file)", P.object.vertices),
+    for label, verts in (("centroid as centre (the file)", P.object.shape.vertices),
                          ("origin as centre (alternative)", tuple(map(tuple, FOOTNOTE6[[0, 1, 2, 3, 4]][::-1])))):
         Q = bat_opt.problem_from_dict({
             "object": {"shape": "polygon", "mass": m, "inertia": sigma, "vertices": [list(v) for v in verts]},

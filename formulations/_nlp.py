@@ -27,7 +27,7 @@ from bat_opt.model import impact as I
 from bat_opt.model import swing as S
 from bat_opt.model.backend import rotate
 from bat_opt.model.arm import Arm
-from bat_opt.model.objects import Ellipse, flight_state
+from bat_opt.model.flight import flight_state
 
 VARIABLES = ("s", "theta1", "theta2", "theta1_dot", "theta2_dot", "tau", "tau1", "tau2", "c", "t")
 PARAMETERS = ("x0", "y0", "vx0", "vy0", "angle0", "omega0", "t_fixed", "dx", "dy", "e", "m_o", "sigma_o",
@@ -57,7 +57,7 @@ WARM_OPTIONS = {"mu_init": 1e-4, "max_iter": 30}
 class Structure:
     """What a solver is built for; every other number is a parameter."""
 
-    contact: str        # "smooth" (ellipse, circle) | "vertex" (polygon)
+    shape: type         # the shape class: its nlp_contact parametrises the contact
     free_time: bool
     impact: str
     energy: str
@@ -85,13 +85,7 @@ def _model(st: Structure):
     t = z[9] if st.free_time else P["t_fixed"]
     x, y, vx, vy, phi, w = flight_state(P["x0"], P["y0"], P["vx0"], P["vy0"], P["angle0"], P["omega0"], P["g"], t)
     # the contact on the object's boundary, (22)-(23)
-    if st.contact == "smooth":
-        shape = Ellipse(P["shape1"], P["shape2"])
-        gx, gy = shape.boundary(s)
-        nbx, nby = shape.normal_body(s)
-    else:
-        gx, gy = P["shape1"], P["shape2"]
-        nbx, nby = ca.cos(s), ca.sin(s)
+    gx, gy, nbx, nby = st.shape.nlp_contact(s, P["shape1"], P["shape2"])
     rx, ry = rotate(phi, gx, gy)
     nx, ny = rotate(phi, nbx, nby)
     px, py = x + rx, y + ry

@@ -14,13 +14,13 @@ discretised plans are, and the lowest-energy plan that passes wins.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
 
 from bat_opt.planners import discretised
 from bat_opt.plan import Plan, Status
+from bat_opt.model.flight import FreeFlight
 from bat_opt.model.swing import timing
 from bat_opt.verify import verify_plan
 
@@ -30,8 +30,7 @@ START_STRATEGIES = ("best", "branches", "all")
 
 
 def structure(problem, free_time: bool, warm: bool = False) -> Structure:
-    contact = "vertex" if problem.object.shape == "polygon" else "smooth"
-    return Structure(contact, free_time, problem.model.impact, problem.model.energy, problem.arm, warm,
+    return Structure(type(problem.object.shape), free_time, problem.model.impact, problem.model.energy, problem.arm, warm,
                      problem.planner.brake)
 
 
@@ -41,11 +40,11 @@ def parameters(problem, t_fixed: float, shape_params) -> np.ndarray:
     fixed-time solve is exact for any flight model (the closed loop's predictions with drag)."""
     P = problem
     g = P.model.gravity
-    x, y, vx, vy, phi, w = (float(v) for v in P.flight.at(t_fixed))
-    vy0 = vy + g * t_fixed
+    free = FreeFlight.through(P.flight.at(t_fixed), t_fixed, g)
+    (x0, y0), (vx0, vy0) = free.position, free.velocity
     values = {
-        "x0": x - vx * t_fixed, "y0": y - vy0 * t_fixed + 0.5 * g * t_fixed**2, "vx0": vx, "vy0": vy0,
-        "angle0": phi - w * t_fixed, "omega0": w, "t_fixed": t_fixed,
+        "x0": x0, "y0": y0, "vx0": vx0, "vy0": vy0,
+        "angle0": free.angle, "omega0": free.angular_velocity, "t_fixed": t_fixed,
         "dx": P.task.target[0], "dy": P.task.target[1], "e": P.task.restitution,
         "m_o": P.object.mass, "sigma_o": P.object.inertia,
         "q01": P.task.initial_pose[0], "q02": P.task.initial_pose[1], "tau_p": P.task.planning_latency,
@@ -67,18 +66,6 @@ def bounds(problem, free_time: bool, s_bounds, t_bounds):
     return np.array(lo), np.array(hi)
 
 
-def contact_choice(problem, s_value: float):
-    """(shape parameters, s bounds, NLP s) for a discretised state's contact parameter."""
-    shape = problem.object.geometry
-    if problem.object.shape != "polygon":
-        return (shape.a, shape.b), (-np.inf, np.inf), float(s_value)
-    v = int(math.floor(s_value))
-    frac = s_value - v
-    psi_in, turn = shape.cones()
-    vertex = shape.vertices[v]
-    return (vertex[0], vertex[1]), (psi_in[v], psi_in[v] + turn[v]), float(psi_in[v] + turn[v] * frac)
-
-
 def select_starts(problem, st: discretised.States, strategy: str, time_index=None, limit: int = 6):
     """Indices of the states to start from (see the module docstring)."""
     if strategy not in START_STRATEGIES:
@@ -98,16 +85,17 @@ def select_starts(problem, st: discretised.States, strategy: str, time_index=Non
         return [int(order[0])]
     if strategy == "all":
         return [int(i) for i in order]
+    groups_of = problem.object.shape.contact_group(st.s)
     groups = {}
     for i in order:  # best first, so the first state seen of a group is its best
-        key = (int(st.config[i]), int(st.root[i]), int(st.branch[i]), int(math.floor(st.s[i])) if st.vertex_contacts else 0)
+        key = (int(st.config[i]), int(st.root[i]), int(st.branch[i]), int(groups_of[i]))
         groups.setdefault(key, int(i))
     return list(groups.values())[:limit]
 
 
 def initial_point(problem, st: discretised.States, i: int, free_time: bool):
     t = float(st.times[st.ti[i]])
-    shape_params, s_bounds, s0 = contact_choice(problem, float(st.s[i]))
+    shape_params, s_bounds, s0 = problem.object.shape.nlp_choice(float(st.s[i]))
     th1, th2 = float(st.theta1[i]), float(st.theta2[i])
     w1 = problem.arm.omega[0]
     th1d = float(st.theta1_dot[i]) if np.isfinite(st.theta1_dot[i]) else float(np.clip(st.eta_c[i], -w1, w1))

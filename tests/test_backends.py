@@ -9,7 +9,7 @@ from bat_opt import Arm
 from bat_opt.model import arm as A
 from bat_opt.model import impact as I
 from bat_opt.model import swing as S
-from bat_opt.model.objects import Ellipse
+from bat_opt.model.shapes import Ellipse
 
 ARM = Arm()
 RNG = np.random.default_rng(7)

@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 from bat_opt import load_problem
+from bat_opt.model.drag import DragFlight, drag_for, drag_k
 from bat_opt.sim import world
 from bat_opt.sim.closed_loop import (CATEGORIES, LoopSettings, PredictedFlight, ThrowOutcome, categorize,
                                  simulate, summarize)
@@ -21,10 +22,10 @@ def ball():
 
 
 def test_prediction_matches_the_true_flight_with_drag(ball):
-    drag = world.drag_for(ball.object)
+    drag = drag_for(ball.object.shape, ball.object.mass)
     state = np.array([2.0, 0.8, -5.0, 1.5, 0.3, 8.0])
-    truth = world.DragFlight(tuple(state), ball.object.mass, drag, ball.model.gravity)
-    pred = PredictedFlight(state, world.drag_k(drag, ball.object.mass), ball.model.gravity)
+    truth = DragFlight(tuple(state), ball.object.mass, drag, ball.model.gravity)
+    pred = PredictedFlight(state, drag_k(drag, ball.object.mass), ball.model.gravity)
     ts = np.linspace(0.0, 0.6, 97)
     got, want = np.stack(pred.at(ts), -1), np.stack(truth.at(ts), -1)
     assert np.max(np.abs(got[:, :2] - want[:, :2])) < 1e-7       # m

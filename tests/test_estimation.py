@@ -16,18 +16,20 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
-from bat_opt.sim import world as W
+from bat_opt.model import drag as W
+from bat_opt.sim import world
 from bat_opt.sim.estimation import (ConvergenceThreshold, EKFConfig, EstimationError, FlightEKF,
-                                StepStatus, _drag, chi2_quantile, flight_step, wrap_angle)
+                                StepStatus, chi2_quantile, flight_step, wrap_angle)
+from bat_opt.model.drag import drag_acceleration as _drag
 
 BALL = W.Drag.sphere(0.02)          # the Sec. V ping-pong ball: r = 20 mm, 2.7 g
 M_BALL = 0.0027
 K_BALL = BALL.k(M_BALL)             # 0.132 1/m
-DT = 1.0 / W.CAMERA_RATE
+DT = 1.0 / world.CAMERA_RATE
 #: a hand throw "from more than 3 meters away" (Sec. V), spinning like Fig. 7's polygon
 THROW = (3.2, 0.8, -6.0, 3.0, 0.3, 12.0)
-NOISY = W.Camera(sigma_position=2e-3, sigma_angle=0.03)
-PERFECT = W.Camera(sigma_position=0.0, sigma_angle=0.0)
+NOISY = world.Camera(sigma_position=2e-3, sigma_angle=0.03)
+PERFECT = world.Camera(sigma_position=0.0, sigma_angle=0.0)
 
 
 def flight(state0=THROW):
@@ -201,7 +203,7 @@ def test_default_process_noise_is_conservative_and_converges_in_about_14_frames(
     first, nees = [], []
     for s0 in random_throws(rng, n_runs):
         fl = W.DragFlight(s0, M_BALL, BALL)
-        frames = W.Camera().frames(fl, 0.0, (n_frames - 1) * DT, rng)
+        frames = world.Camera().frames(fl, 0.0, (n_frames - 1) * DT, rng)
         truth = fl.states(frames[:, 0])
         ekf = FlightEKF(EKFConfig(drag=K_BALL))
         c = None
@@ -238,7 +240,7 @@ def test_convergence_criterion_uses_the_thresholds():
 
 def test_dropped_frames_predict_only():
     fl = flight()
-    cam = W.Camera(drop_probability=0.3)
+    cam = world.Camera(drop_probability=0.3)
     frames = cam.frames(fl, 0.0, 0.4, np.random.default_rng(4))
     frames[0, 1:] = np.nan           # the very first frame lost too
     frames[20:30, 1:] = np.nan       # a burst of 10 (67 ms)
@@ -422,9 +424,9 @@ def test_config_for_problem_takes_worlds_drag_and_camera():
     from bat_opt import default_problem
 
     p = default_problem()
-    cam = W.Camera(sigma_position=3e-3, sigma_angle=0.05)
+    cam = world.Camera(sigma_position=3e-3, sigma_angle=0.05)
     c = EKFConfig.for_problem(p, cam, q_accel=2e-3)
-    assert c.drag == pytest.approx(W.drag_for(p.object).k(p.object.mass))
+    assert c.drag == pytest.approx(W.drag_for(p.object.shape, p.object.mass).k(p.object.mass))
     assert (c.sigma_position, c.sigma_angle, c.q_accel, c.g) == (3e-3, 0.05, 2e-3, p.model.gravity)
     assert c.measure_angle == (p.object.shape != "circle")
     assert EKFConfig.for_problem(p, drag=None).drag == 0.0

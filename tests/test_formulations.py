@@ -68,7 +68,7 @@ def test_free_time_beats_the_scans(make):
     best = discretised_plan(P, policy="min-energy")
     assert f.ok and earliest.ok and best.ok
     assert f.energy <= best.energy + ENERGY_TIE <= earliest.energy + ENERGY_TIE
-    lo, hi = P.task.planning_latency, P.flight.reach_interval(P.arm.reach + P.object.geometry.bounding_radius)[1]
+    lo, hi = P.task.planning_latency, P.reach_window()[1]
     assert lo < f.t_hit <= hi
     assert f.target_error <= TARGET_TOL
 
@@ -112,7 +112,7 @@ def test_unreachable_target_is_a_status():
 
 
 def test_object_never_in_reach_is_a_status():
-    P = replace(default_problem(), throw=replace(default_problem().throw, position=(5.0, 3.0), velocity=(1.0, 0.0)))
+    P = default_problem().with_flight(replace(default_problem().flight, position=(5.0, 3.0), velocity=(1.0, 0.0)))
     assert hit_state.solve(P).status is Status.OUT_OF_REACH
     assert free_time.solve(P).status is Status.OUT_OF_REACH
     assert hit_state.solve(P, hit_time=0.4).status is Status.OUT_OF_REACH

@@ -14,7 +14,7 @@ from bat_opt import Arm, default_problem, resimulate
 from bat_opt.model.arm import contact_jacobian_n, energy, inverse_kinematics, link_dirs
 from bat_opt.planners.discretised import evaluate
 from bat_opt.model.impact import contact_point_velocity, impulse, nWn_arm, object_after
-from bat_opt.model.objects import Flight
+from bat_opt.model.flight import FreeFlight as Flight
 from bat_opt.model.swing import timing
 
 ARM = Arm()
@@ -40,7 +40,7 @@ def test_ellipse_flight_figs_5_6(t, position, rotation):
 def test_figs_5_6_were_computed_with_g_9_8():
     """With g = 9.81 the ellipse is at y = 0.42195 at t = 0.39, which prints as 0.422, not the
     paper's 0.423: Figs. 5-6 used 9.8 (PAPER-NOTES.md says 9.81; the digits say otherwise)."""
-    t = default_problem().throw
+    t = default_problem().flight
     y = Flight(t.position, t.velocity, g=9.81).at(0.39)[1]
     assert abs(y - 0.423) > HALF_UNIT
 
@@ -66,7 +66,7 @@ def test_fig5_crosses_lie_on_the_pose_curves(t, cross, branch, units):
     the task conditions (13), (14) for the default target."""
     P = default_problem()
     x, y, _, _, phi, _ = P.flight.at(t)
-    rx, ry, nx, ny, _ = P.object.geometry.contacts(phi, 200_000)
+    rx, ry, nx, ny, _ = P.object.shape.contacts(phi, 200_000)
     th1, th2, _, _ = inverse_kinematics(ARM, x + rx, y + ry, nx, ny, *ARM.theta2_limits(branch))
     ok = np.isfinite(th1)
     assert _distance_in_units(th1[ok], th2[ok], cross, units) <= 1.0
@@ -188,7 +188,7 @@ def test_fig7_post_impact_angular_velocity():
 
 def test_fig7_printed_velocity_misses_its_target():
     """Fig. 7's V+ passes about 2 cm from its target (1.5, 0.1), reached 'at time 0.623'."""
-    from bat_opt.verify import closest_approach
+    from bat_opt.model.flight import closest_approach
 
     t, d = closest_approach(0.550, 0.582, 5.493, -1.821, 1.5, 0.1, 9.81)
     assert 0.45 + t == pytest.approx(0.623, abs=0.005)

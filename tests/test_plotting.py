@@ -14,7 +14,7 @@ from bat_opt.model.arm import bat_point
 from bat_opt.planners.discretised import evaluate, plan
 from bat_opt.plan import Status
 from bat_opt.plotting import plot_batting, plot_poses
-from bat_opt.problem import Throw
+from bat_opt.model.flight import FreeFlight
 
 
 @pytest.fixture(scope="module")
@@ -74,7 +74,7 @@ def test_batting_trajectories_target_and_contact(problem, good):
     target = by_gid(ax, "target")
     np.testing.assert_allclose(xy(target), [d])
     assert target.get_marker() == "x"
-    x0, y0 = problem.throw.position
+    x0, y0 = problem.flight.position
     xh, yh, _, _, angh, _ = (float(v) for v in problem.flight.at(good.t_hit))
     inc = xy(by_gid(ax, "incoming"))
     np.testing.assert_allclose(inc[0], (x0, y0))
@@ -115,7 +115,7 @@ def test_batting_infeasible(problem):
 
 
 def test_batting_never_in_reach(problem):
-    far = dataclasses.replace(problem, throw=Throw((5.0, 3.0), (1.0, 0.0)))
+    far = problem.with_flight(FreeFlight((5.0, 3.0), (1.0, 0.0), g=problem.model.gravity))
     bad = plan(far)
     assert bad.status is Status.OUT_OF_REACH
     ax = plot_batting(far, bad).axes[0]
@@ -188,7 +188,7 @@ def test_poses_object_outlines_and_contacts(problem, poses_fig):
         # every contact point is a feasible pose's contact at that time, on the outline
         cand = np.column_stack([st.px[st.ti == k], st.py[st.ti == k]])
         assert np.all(np.min(np.hypot(*(pts[:, None, :] - cand[None]).transpose(2, 0, 1)), axis=1) < 1e-12)
-        assert np.all(np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= problem.object.geometry.bounding_radius + 1e-9)
+        assert np.all(np.hypot(pts[:, 0] - x, pts[:, 1] - y) <= problem.object.shape.bounding_radius + 1e-9)
     np.testing.assert_allclose(xy(by_gid(ax2, "target")), [problem.task.target])
 
 

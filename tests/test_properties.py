@@ -457,8 +457,8 @@ def test_reach_interval_contains_the_hit_time(thrown):
     P, (hx, hy), t_hit = thrown
     x, y = P.flight.at(t_hit)[:2]
     assert np.hypot(x - hx, y - hy) < 1e-9       # the generator itself
-    window = P.flight.reach_interval(P.arm.reach + P.object.geometry.bounding_radius)
-    assert window is not None, f"reach_interval is None for {P.throw}"
+    window = P.reach_window()
+    assert window is not None, f"reach_window is None for {P.flight}"
     assert window[0] <= t_hit <= window[1]
 
 

@@ -17,14 +17,15 @@ import pytest
 
 import bat_opt
 from bat_opt.planners import discretised
+from bat_opt.model import drag
 from bat_opt.sim import world
 from bat_opt.model.constants import TARGET_TOL
-from bat_opt.model.objects import Flight
+from bat_opt.model.flight import FreeFlight as Flight
 from bat_opt.problem import load_problem
 from bat_opt.verify import resimulate
-from bat_opt.sim.world import (ActuationNoise, Camera, Drag, DragFlight, bat_truth, closest_approach_to,
-                           cross_vertical, drag_for, flight_derivative, flight_jacobian, propagate,
-                           random_hand_throws, simulate_flight)
+from bat_opt.model.drag import (Drag, DragFlight, closest_approach_to, cross_vertical, drag_for, flight_derivative,
+                                flight_jacobian, propagate, simulate_flight)
+from bat_opt.sim.world import ActuationNoise, Camera, bat_truth, random_hand_throws
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples"
 BALL = Drag.sphere(0.02)   # Sec. V: the ping-pong ball, r = 2 cm
@@ -135,12 +136,13 @@ def test_vertical_line_crossing_and_closest_approach():
 
 def test_drag_for_the_papers_objects():
     """Sphere for the ball; edge-on cork plates for the polygons (thickness from mass)."""
-    ball = drag_for(load_problem(EXAMPLES / "fig8a_pingpong.toml").object)
-    assert ball.area == pytest.approx(math.pi * 0.02**2) and ball.cd == world.SPHERE_CD
+    ping = load_problem(EXAMPLES / "fig8a_pingpong.toml").object
+    ball = drag_for(ping.shape, ping.mass)
+    assert ball.area == pytest.approx(math.pi * 0.02**2) and ball.cd == drag.SPHERE_CD
     hexagon = load_problem(EXAMPLES / "fig8b_hexagon.toml").object
-    d = drag_for(hexagon)
+    d = drag_for(hexagon.shape, hexagon.mass)
     area = 3 * math.sqrt(3) / 2 * 0.052**2       # regular hexagon, R = 52 mm
-    thickness = hexagon.mass / (world.CORK_DENSITY * area)
+    thickness = hexagon.mass / (drag.CORK_DENSITY * area)
     assert d.area == pytest.approx(thickness * 6 * 0.052 / math.pi, rel=1e-6)  # mean breadth P / pi
     assert d.k(hexagon.mass) < ball.k(0.0027) / 4  # the heavy hexagon feels far less drag
     with pytest.raises(ValueError, match=r"drag\.cd = -1"):
@@ -269,11 +271,11 @@ def test_bat_truth_with_drag_flies_the_ball_with_drag():
     assert plan.ok
     state = P.flight.at(plan.t_hit)
     free = bat_truth(P, state, plan.theta, plan.theta_dot)
-    dragged = bat_truth(P, state, plan.theta, plan.theta_dot, drag=drag_for(P.object))
+    dragged = bat_truth(P, state, plan.theta, plan.theta_dot, drag=drag_for(P.object.shape, P.object.mass))
     assert free.target_error < TARGET_TOL
     assert dragged.touched and dragged.sim == free.sim   # same impact: drag acts only in flight
     assert dragged.line_height < P.task.target[1] - 0.01
-    s = simulate_flight(dragged.state_after, [dragged.line_time], P.object.mass, drag_for(P.object),
+    s = simulate_flight(dragged.state_after, [dragged.line_time], P.object.mass, drag_for(P.object.shape, P.object.mass),
                         P.model.gravity)[0]
     assert s[0] == pytest.approx(P.task.target[0], abs=1e-9)
     assert s[1] == pytest.approx(dragged.line_height, abs=1e-9)

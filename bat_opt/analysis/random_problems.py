@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from bat_opt.model.flight import FreeFlight
 from bat_opt.problem import Problem, problem_from_dict
 
 #: a convex hexagon about its centre of mass (Fig. 7's outline made convex)
@@ -30,8 +31,8 @@ def build_throw(hx, hy_frac, t_hit, vx, vy, shape, size1, size2, angle, omega, d
                 impact="rigid", energy="rigid", name="") -> Problem:
     """The problem whose object is at (hx, hy) with velocity (vx, vy) at t_hit (see module)."""
     hy = hy_frac * float(np.sqrt(0.8**2 - hx**2))
-    v0 = (vx, vy + GRAVITY * t_hit)
-    p0 = (hx - v0[0] * t_hit, hy - v0[1] * t_hit + 0.5 * GRAVITY * t_hit**2)
+    # the drag-free flight through (hx, hy) with (vx, vy) at t_hit; the angle is the one at t = 0
+    free = FreeFlight.through((hx, hy, vx, vy, 0.0, 0.0), t_hit, GRAVITY)
     obj = {"shape": shape, "mass": MASS}
     if shape == "ellipse":
         obj.update(semi_axes=[size1, size2], inertia=MASS * (size1**2 + size2**2) / 4)
@@ -41,7 +42,8 @@ def build_throw(hx, hy_frac, t_hit, vx, vy, shape, size1, size2, angle, omega, d
         obj.update(vertices=HEXAGON, inertia=3.01e-5)
     data = {
         "object": obj,
-        "throw": {"position": list(p0), "velocity": [vx, v0[1]], "angle": angle, "angular_velocity": omega},
+        "throw": {"position": list(free.position), "velocity": list(free.velocity), "angle": angle,
+                  "angular_velocity": omega},
         "task": {"target": [dx, dy], "restitution": e},
         "model": {"impact": impact, "energy": energy, "gravity": GRAVITY},
     }

@@ -419,7 +419,7 @@ def cmd_simulate(args) -> int:
         out, hand = simulate(problem, args.throws, args.seed, settings, jobs=args.jobs)
         results[mode] = out
         summaries.append(summarize(out, f"{args.planner}, {mode}"))
-    key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape)
+    key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape.kind)
     if args.json:
         from bat_opt.sim.closed_loop import PAPER_TABLE_II
 

@@ -14,6 +14,12 @@ from bat_opt.model.backend import cubic_roots, ops
 from bat_opt.model.arm import Arm, contact_jacobian_n
 
 
+def swing_budget(t_hit, tau_p):
+    """tau_max - tau_p: the longest swing (30) allows for a hit at t_hit when planning takes
+    tau_p [s] (numpy or CasADi: the free-time NLP's hit time is a variable)."""
+    return t_hit - tau_p
+
+
 def lambdas(arm: Arm, theta1, theta2, a, nx, ny, v_bn):
     """(lam1, lam2) of Sec. III-E with theta2_dot = lam1 + lam2 theta1_dot, from (24)-(25).
 

@@ -57,8 +57,6 @@ class States:
     theta1_dot: np.ndarray; eta_a: np.ndarray; eta_b: np.ndarray
     eta_c: np.ndarray
 
-    vertex_contacts: bool = False  # s is vertex index + cone fraction (polygons)
-
     @property
     def feasible(self):
         return np.isfinite(self.theta1_dot)
@@ -86,7 +84,7 @@ def evaluate(problem: Problem, times, branches=None, velocities: bool = True) ->
     T = len(times)
     branches = (P.branch,) if branches is None else tuple(branches)
     x, y, vx, vy, phi, w = P.flight.at(times)
-    shape = P.object.geometry
+    shape = P.object.shape
     rx, ry, nx, ny, s = shape.contacts(phi, P.planner.samples, P.planner.vertex_normals)
     K = rx.shape[-1]
     col = lambda v: v[:, None]
@@ -160,7 +158,7 @@ def evaluate(problem: Problem, times, branches=None, velocities: bool = True) ->
         _count(removed, "follow-through leaves Theta", np.isfinite(xd) & ~stops, sti, T)
         xd = np.where(stops, xd, np.nan)
     states = States(times, removed, K, sti, bidx, cj, rj, spx, spy, snx, sny, srx, sry, ss, th1, th2, a,
-                    sc, stf, v_bn, lam1, lam2, xd, ea, eb, ec, vertex_contacts=P.object.shape == "polygon")
+                    sc, stf, v_bn, lam1, lam2, xd, ea, eb, ec)
     return states
 
 
@@ -178,7 +176,7 @@ def scan_times(problem: Problem):
     Returns (times, reach interval or None).
     """
     P = problem
-    window = P.flight.reach_interval(P.arm.reach + P.object.geometry.bounding_radius)
+    window = P.reach_window()
     if window is None:
         return np.empty(0), None
     t_in, t_out = window
@@ -277,7 +275,7 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
     if best is None:
         if hit_time is not None:
             x, y = P.flight.at(hit_time)[:2]
-            if np.hypot(x, y) > P.arm.reach + P.object.geometry.bounding_radius:
+            if np.hypot(x, y) > P.reach_radius:
                 return fail(Status.OUT_OF_REACH, f"at t = {hit_time} s the object is {np.hypot(x, y):.3f} m "
                                                  f"from J1, beyond the reach of the bat", removed_total, scanned)
         status = _deepest_failure(removed_total)

@@ -88,9 +88,14 @@ def _draw_arm(ax, arm, theta1, theta2, *, faint=False, label=None, gid="arm", co
     return arm_line, bat_line
 
 
+def _sampling_noun(problem) -> str:
+    """What the problem's contact sampling count counts."""
+    return {"vertex_normals": "normals per vertex"}.get(problem.object.shape.sampling, "contact samples per time")
+
+
 def _outline_at(problem, x, y, angle):
     """The object's boundary in the world frame, centred at (x, y) and rotated by angle."""
-    xy = np.asarray(problem.object.geometry.outline(), dtype=float)
+    xy = np.asarray(problem.object.shape.outline(), dtype=float)
     ox, oy = rotate(float(angle), xy[:, 0], xy[:, 1])
     return x + ox, y + oy
 
@@ -102,13 +107,15 @@ def _incoming_end(problem, plan) -> float:
     P = problem
     if P.task.hit_time is not None:      # a failed plan for a prescribed hit time
         return float(P.task.hit_time)
-    window = P.flight.reach_interval(P.arm.reach + P.object.geometry.bounding_radius)
+    window = P.reach_window()
     if window is not None:
         return float(window[1])
     # never in reach: draw until the centre falls below the target (or J1), at most 2 s
-    (_, y0), (_, vy0), g = P.throw.position, P.throw.velocity, P.model.gravity
     floor = min(0.0, P.task.target[1]) - 0.5
-    t = (vy0 + math.sqrt(max(vy0**2 + 2 * g * (y0 - floor), 0.0))) / g
+    ts = np.linspace(0.0, 2.0, 2001)
+    _, y, _, vy = (np.asarray(v) for v in P.flight.at(ts)[:4])
+    below = np.flatnonzero((y < floor) & (vy < 0))
+    t = ts[below[0]] if below.size else 2.0
     return float(min(max(t, 0.1), 2.0))
 
 
@@ -299,10 +306,7 @@ def plot_poses(problem, times, samples: int | None = None, *, outlines: int = 4)
     ax.set_ylabel(r"$\theta_2$ [rad]")
     when = (f"t = {times[0]:.3f} s" if len(times) == 1 else
             f"{len(times)} hit times, t = {times.min():.3f} .. {times.max():.3f} s")
-    per = "per vertex" if P.object.shape == "polygon" else "per time"
-    n_c = P.planner.vertex_normals if P.object.shape == "polygon" else P.planner.samples
-    noun = "normals" if P.object.shape == "polygon" else "contact samples"
-    ax.set_title(f"feasible arm poses at {when} ({n_c} {noun} {per})", fontsize=9)
+    ax.set_title(f"feasible arm poses at {when} ({P.contact_samples} {_sampling_noun(P)})", fontsize=9)
     ax.grid(True, alpha=0.3)
     ax.legend(handles=handles, loc="center right", fontsize=8, framealpha=0.85)
     if len(th1) == 0:
@@ -318,7 +322,7 @@ def plot_poses(problem, times, samples: int | None = None, *, outlines: int = 4)
         tf = np.linspace(0.0, max(times.max(), 0.0), 200)
         fx, fy = P.flight.at(tf)[:2]
         dx, dy = (float(v) for v in P.task.target)
-        r_obj = P.object.geometry.bounding_radius
+        r_obj = P.object.shape.bounding_radius
         pad = 2.0 * r_obj
         ax2.set_xlim(min(fx.min(), dx, 0.0) - pad, max(fx.max(), dx, 0.0) + pad)
         ax2.set_ylim(min(fy.min(), dy, 0.0) - pad, max(fy.max(), dy, 0.0) + pad)
@@ -681,8 +685,7 @@ def plot_region(problem, hit_time: float, plans=(), samples: int | None = None,
                  f"({int(feasible.sum())} of {len(st.theta1)} sampled poses)")
     else:
         found = f"no feasible states ({len(st.theta1)} feasible poses)"
-    n_c = P.planner.vertex_normals if P.object.shape == "polygon" else P.planner.samples
-    noun = "normals per vertex" if P.object.shape == "polygon" else "contact samples"
+    n_c, noun = P.contact_samples, _sampling_noun(P)
     ax.set_title(f"feasible states $(\\theta_1, \\dot\\theta_1)$ at hit time t = {hit_time:.3f} s: {found}\n"
                  f"impact model {P.model.impact}, energy model {P.model.energy}, "
                  f"$\\tau_p$ = {P.task.planning_latency:g} s, {n_c} {noun}", fontsize=9)

@@ -26,8 +26,9 @@ import numpy as np
 
 from bat_opt.sim import world
 from bat_opt.trajectory.commands import Limits, RuckigSegment, _ruckig_calculate, _ruckig_input, ruckig_swing
-from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF, _rk4_translation
-from bat_opt.sim.world import drag_acceleration
+from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
+from bat_opt.model.flight import reach_window
+from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF
 from bat_opt.plan import Plan, Status
 from bat_opt.planners import get_planner
 from bat_opt.problem import Problem
@@ -48,7 +49,7 @@ PAPER_TABLE_II = {
 
 class PredictedFlight:
     """The filter's mean flight from a frame on, in time relative to that frame (t = 0): the
-    interface of bat_opt.objects.Flight (``at``, ``reach_interval``) for the planners.
+    :class:`bat_opt.model.flight.Flight` the planners plan on; defined up to ``horizon``.
 
     RK4 of the filter's own model (bat_opt.estimation) on a grid of ``step``, cubic Hermite
     interpolation between the nodes (positions with velocities, velocities with accelerations).
@@ -60,7 +61,7 @@ class PredictedFlight:
         nodes = [(x, y, vx, vy)]
         n = int(math.ceil(horizon / step))
         for _ in range(n):
-            u, _ = _rk4_translation(*nodes[-1], step, k, g, math.sqrt, False)
+            u, _ = rk4_step(*nodes[-1], step, k, g, math.sqrt, False)
             nodes.append(u)
             if u[1] < floor:
                 break
@@ -80,6 +81,10 @@ class PredictedFlight:
         self.acc = np.stack([ax, ay], axis=-1)
         self.t_end = self.h * (len(nodes) - 1)
 
+    @property
+    def horizon(self) -> float:
+        return self.t_end
+
     def at(self, t):
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.t_end)
         i = np.minimum((t / self.h).astype(int), len(self.nodes) - 2)
@@ -93,13 +98,6 @@ class PredictedFlight:
         vx = h00 * N0[..., 2] + h10 * h * A0[..., 0] + h01 * N1[..., 2] + h11 * h * A1[..., 0]
         vy = h00 * N0[..., 3] + h10 * h * A0[..., 1] + h01 * N1[..., 3] + h11 * h * A1[..., 1]
         return x, y, vx, vy, self.angle0 + self.omega * t, self.omega + 0.0 * t
-
-    def reach_interval(self, radius: float, horizon: float = 10.0, dt: float = 1e-3):
-        inside = np.hypot(self.nodes[:, 0], self.nodes[:, 1]) <= radius
-        if not inside.any():
-            return None
-        idx = np.flatnonzero(inside)
-        return float(idx[0] * self.h), float(idx[-1] * self.h)
 
 
 @dataclass(frozen=True)
@@ -207,7 +205,7 @@ class _Planner:
                          arm=replace(arm, l2=arm.l2 + m, lb=arm.lb - 2.0 * m))
 
     def problem_at(self, flight) -> Problem:
-        return replace(self.P, flight_model=flight)
+        return self.P.with_flight(flight)
 
     def _miss(self, P, plan: Plan):
         """The predicted post-impact flight with drag: (closest point - target) [m]. RK4 steps
@@ -219,7 +217,7 @@ class _Planner:
         h, g = MISS_STEP, P.model.gravity
         nodes, best, j = [(x, y, Vx, Vy)], math.hypot(x - dx, y - dy), 0
         for i in range(1, 2000):
-            u, _ = _rk4_translation(*nodes[-1], h, self.k, g, math.sqrt, False)
+            u, _ = rk4_step(*nodes[-1], h, self.k, g, math.sqrt, False)
             nodes.append(u)
             dist = math.hypot(u[0] - dx, u[1] - dy)
             if dist < best:
@@ -303,16 +301,15 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
     """Simulate one throw: frames, filter, Algorithm 1, swing, impact, flight to the target."""
     rng = np.random.default_rng(seed)
     S = settings
-    drag = world.drag_for(problem.object) if S.drag else None
+    drag = drag_for(problem.object.shape, problem.object.mass) if S.drag else None
     truth = world.DragFlight(throw.state0, problem.object.mass, drag, problem.model.gravity)
     ekf = FlightEKF(EKFConfig.for_problem(problem, S.camera, drag=drag if S.drag else None))
     k = ekf.config.drag
     planner = _Planner(problem, S, k)
     out = ThrowOutcome(index)
-    radius = problem.arm.reach + problem.object.geometry.bounding_radius
     limits = Limits.of(problem.arm)
     tau_p = problem.task.planning_latency
-    window = world_reach(truth, radius)
+    window = reach_window(truth, problem.reach_radius, horizon=3.0)
     if window is None:
         out.reason = "the throw never comes within reach"
         return out
@@ -484,16 +481,6 @@ def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, j
     return out, hand
 
 
-def world_reach(flight, radius, horizon=3.0):
-    ts = np.arange(0.0, horizon, 1e-3)
-    x, y = flight.at(ts)[:2]
-    inside = np.hypot(x, y) <= radius
-    if not inside.any():
-        return None
-    idx = np.flatnonzero(inside)
-    return float(ts[idx[0]]), float(ts[idx[-1]])
-
-
 class _Shifted:
     """A flight seen from ``dt`` earlier: at(t) = flight.at(t - dt) (time origin moved back)."""
 
@@ -503,9 +490,9 @@ class _Shifted:
     def at(self, t):
         return self.f.at(np.asarray(t, dtype=float) - self.dt)
 
-    def reach_interval(self, radius, **kw):
-        w = self.f.reach_interval(radius)
-        return None if w is None else (w[0] + self.dt, w[1] + self.dt)
+    @property
+    def horizon(self) -> float:
+        return self.f.horizon + self.dt
 
 
 def _shift(segment, dt):

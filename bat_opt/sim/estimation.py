@@ -59,7 +59,7 @@ from typing import NamedTuple
 import numpy as np
 
 from bat_opt.model.constants import GRAVITY
-from bat_opt.sim.world import drag_acceleration as _drag
+from bat_opt.model.drag import drag_acceleration, drag_for, drag_k, matmul2 as _mm, rk4_step
 
 #: Measurement sigmas are floored at these values so that a noiseless camera (sigma = 0) still
 #: gives an invertible innovation covariance [m], [rad]. They are far below any real camera's
@@ -84,54 +84,6 @@ NEWTON_ITERATIONS = 30
 # The model (bat_opt.world.flight_derivative on components), the RK4 map and its Jacobian
 # --------------------------------------------------------------------------------------------
 
-def _dx(d, x):
-    """D X for symmetric D = (d11, d12, d22) and X = (x11, x12, x21, x22)."""
-    d11, d12, d22 = d
-    x11, x12, x21, x22 = x
-    return (d11 * x11 + d12 * x21, d11 * x12 + d12 * x22,
-            d12 * x11 + d22 * x21, d12 * x12 + d22 * x22)
-
-
-def _mm(a, b):
-    """2x2 product A B of (a11, a12, a21, a22) tuples."""
-    return (a[0] * b[0] + a[1] * b[2], a[0] * b[1] + a[1] * b[3],
-            a[2] * b[0] + a[3] * b[2], a[2] * b[1] + a[3] * b[3])
-
-
-def _rk4_translation(px, py, vx, vy, h, k, g, sqrt, jacobian):
-    """One classical RK4 step of length h of the translational flight.
-
-    Returns ((px, py, vx, vy), (B, C)) where d(p_new)/dv = B and d(v_new)/dv = C are the exact
-    derivatives of this step (d(p_new)/dp = I, d(v_new)/dp = 0), or (state, None)."""
-    hh = 0.5 * h
-    ax1, ay1, d1 = _drag(vx, vy, k, g, sqrt, jacobian)
-    vx2, vy2 = vx + hh * ax1, vy + hh * ay1
-    ax2, ay2, d2 = _drag(vx2, vy2, k, g, sqrt, jacobian)
-    vx3, vy3 = vx + hh * ax2, vy + hh * ay2
-    ax3, ay3, d3 = _drag(vx3, vy3, k, g, sqrt, jacobian)
-    vx4, vy4 = vx + h * ax3, vy + h * ay3
-    ax4, ay4, d4 = _drag(vx4, vy4, k, g, sqrt, jacobian)
-    w = h / 6.0
-    state = (px + w * (vx + 2.0 * (vx2 + vx3) + vx4), py + w * (vy + 2.0 * (vy2 + vy3) + vy4),
-             vx + w * (ax1 + 2.0 * (ax2 + ax3) + ax4), vy + w * (ay1 + 2.0 * (ay2 + ay3) + ay4))
-    if not jacobian:
-        return state, None
-    y1 = (d1[0], d1[1], d1[1], d1[2])
-    x2 = (1.0 + hh * y1[0], hh * y1[1], hh * y1[2], 1.0 + hh * y1[3])
-    y2 = _dx(d2, x2)
-    x3 = (1.0 + hh * y2[0], hh * y2[1], hh * y2[2], 1.0 + hh * y2[3])
-    y3 = _dx(d3, x3)
-    x4 = (1.0 + h * y3[0], h * y3[1], h * y3[2], 1.0 + h * y3[3])
-    y4 = _dx(d4, x4)
-    B = (w * (1.0 + 2.0 * (x2[0] + x3[0]) + x4[0]), w * (2.0 * (x2[1] + x3[1]) + x4[1]),
-         w * (2.0 * (x2[2] + x3[2]) + x4[2]), w * (1.0 + 2.0 * (x2[3] + x3[3]) + x4[3]))
-    C = (1.0 + w * (y1[0] + 2.0 * (y2[0] + y3[0]) + y4[0]),
-         w * (y1[1] + 2.0 * (y2[1] + y3[1]) + y4[1]),
-         w * (y1[2] + 2.0 * (y2[2] + y3[2]) + y4[2]),
-         1.0 + w * (y1[3] + 2.0 * (y2[3] + y3[3]) + y4[3]))
-    return state, (B, C)
-
-
 def flight_step(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.02):
     """The filter's discrete map s(t) -> s(t + dt) and its exact Jacobian (6,) -> (6,), (6, 6).
 
@@ -139,9 +91,9 @@ def flight_step(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.
     x, y, vx, vy, angle, omega = s.tolist() if isinstance(s, np.ndarray) else s
     n = max(1, math.ceil(abs(dt) / max_step - SAME_TIME_TOL))
     h = dt / n
-    u, (B, C) = _rk4_translation(x, y, vx, vy, h, k, g, math.sqrt, True)
+    u, (B, C) = rk4_step(x, y, vx, vy, h, k, g, math.sqrt, True)
     for _ in range(n - 1):
-        u, (Bs, Cs) = _rk4_translation(*u, h, k, g, math.sqrt, True)
+        u, (Bs, Cs) = rk4_step(*u, h, k, g, math.sqrt, True)
         BsC = _mm(Bs, C)
         B = (B[0] + BsC[0], B[1] + BsC[1], B[2] + BsC[2], B[3] + BsC[3])
         C = _mm(Cs, C)
@@ -244,19 +196,20 @@ class EKFConfig:
 
     @classmethod
     def for_problem(cls, problem, camera=None, drag="object", **overrides) -> "EKFConfig":
-        """The filter for ``problem``'s object seen by ``camera`` (a :class:`bat_opt.world.Camera`,
-        default its defaults): k of :func:`bat_opt.world.drag_for` (``drag`` = "object"), a
-        :class:`~bat_opt.world.Drag` or None), the problem's gravity, the camera's sigmas; a
-        circle's angle is not measured (its contacts do not depend on it; Sec. V ignored the
-        ball's). ``overrides`` replace any field."""
-        from bat_opt.sim import world
-
-        camera = camera or world.Camera()
+        """The filter for ``problem``'s object seen by ``camera`` (anything with
+        ``sigma_position`` and ``sigma_angle``, such as :class:`bat_opt.sim.world.Camera`; None:
+        this class's defaults, which are the camera's): k of
+        :func:`bat_opt.model.drag.drag_for` (``drag`` = "object"), a
+        :class:`~bat_opt.model.drag.Drag` or None), the problem's gravity, the camera's sigmas;
+        the angle of a shape whose orientation cannot be observed (a disc: its contacts do not
+        depend on it; Sec. V ignored the ball's) is not measured. ``overrides`` replace any
+        field."""
         obj = problem.object
-        d = world.drag_for(obj) if isinstance(drag, str) and drag == "object" else drag
-        fields = dict(drag=world.drag_k(d, obj.mass), g=problem.model.gravity,
-                      sigma_position=camera.sigma_position, sigma_angle=camera.sigma_angle,
-                      measure_angle=obj.shape != "circle")
+        d = drag_for(obj.shape, obj.mass) if isinstance(drag, str) and drag == "object" else drag
+        fields = dict(drag=drag_k(d, obj.mass), g=problem.model.gravity,
+                      measure_angle=obj.shape.orientation_observable)
+        if camera is not None:
+            fields.update(sigma_position=camera.sigma_position, sigma_angle=camera.sigma_angle)
         fields.update(overrides)
         return cls(**fields)
 
@@ -584,7 +537,7 @@ class FlightEKF:
         node_s, node_P = [s], [P]
         Q = self._q_max_step
         for _ in range(int(j.max()) if j.size else 0):
-            u, BC = _rk4_translation(*s[:4], H, k, g, math.sqrt, covariance)
+            u, BC = rk4_step(*s[:4], H, k, g, math.sqrt, covariance)
             s = (*u, s[4] + s[5] * H, s[5])
             node_s.append(s)
             if covariance:
@@ -598,7 +551,7 @@ class FlightEKF:
                 if covariance else None
             return Prediction(mean, cov)
         S0 = np.array(node_s)[j]
-        u, BC = _rk4_translation(S0[:, 0], S0[:, 1], S0[:, 2], S0[:, 3], h, k, g, np.sqrt,
+        u, BC = rk4_step(S0[:, 0], S0[:, 1], S0[:, 2], S0[:, 3], h, k, g, np.sqrt,
                                  covariance)
         mean = np.column_stack([*u, S0[:, 4] + S0[:, 5] * h, S0[:, 5]])
         cov = None
@@ -656,7 +609,7 @@ def fit_frames(frames, config: EKFConfig):
         by = arr[:, 2] - ay * tau ** 2 / 2 - jy * tau ** 3 / 6
         x0, vx0 = inv @ np.array([bx.sum(), bx @ tau])
         y0, vy0 = inv @ np.array([by.sum(), by @ tau])
-        ax, ay, d = _drag(vx0, vy0, c.drag, c.g, math.sqrt, True)
+        ax, ay, d = drag_acceleration(vx0, vy0, c.drag, c.g, math.sqrt, True)
         jx, jy = d[0] * ax + d[1] * ay, d[1] * ax + d[2] * ay
     rx, ry = bx - x0 - vx0 * tau, by - y0 - vy0 * tau
     chi2 = float(rx @ rx + ry @ ry) / sp ** 2

@@ -36,50 +36,16 @@ from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
-from scipy.integrate import solve_ivp
 from scipy.optimize import brentq
 
 from bat_opt.model.constants import CONTACT_TOL, GRAVITY
-from bat_opt.model.objects import flight_state
-from bat_opt.problem import ObjectSpec, Problem, Throw
-from bat_opt.verify import Resimulation, closest_approach, resimulate
+from bat_opt.model.drag import (FLIGHT_HORIZON, Drag, DragFlight, as_state, closest_approach_to, cross_vertical, drag_for,
+                                drag_k, propagate)
+from bat_opt.model.flight import FreeFlight, flight_state, reach_window
+from bat_opt.problem import Problem
+from bat_opt.verify import Resimulation, resimulate
 
 # --- constants -------------------------------------------------------------------------------
-
-#: Density of dry air at 20 C and 101.325 kPa [kg/m^3] (ideal gas, p / (R_specific T) =
-#: 101325 / (287.05 * 293.15)).
-AIR_DENSITY = 1.204
-
-#: Drag coefficient of a smooth sphere in the Newton regime, 1e3 < Re < 2e5, where it is flat
-#: at 0.44-0.47 (the standard sphere drag curve, e.g. Clift, Grace & Weber, "Bubbles, Drops and
-#: Particles", 1978). A 40 mm ping-pong ball at 2-8 m/s has Re = v d / nu = 5e3-2e4 (nu = 1.51e-5
-#: m^2/s at 20 C); the paper's Sec. V throws (3-8 m/s) are in this range, far below the drag
-#: crisis. Terminal speed with it: sqrt(2 m g / (rho C_d A)) = 8.6 m/s for the 2.7 g ball,
-#: within the 8-9.5 m/s usually measured for ping-pong balls.
-SPHERE_CD = 0.47
-
-#: Drag coefficient, on the frontal area, of a 2.5D plate flying edge-on in its own plane [-].
-#: A plate thrown in the vertical plane keeps its faces in that plane, so the air meets it as a
-#: short prism in cross flow: frontal area thickness x breadth, chord about the breadth. Its
-#: blunt, square edges make it a bluff body: a cube face-on has C_d = 1.05, short rectangular
-#: blocks 0.8-1.2 (Hoerner, "Fluid-Dynamic Drag", 1965, ch. 3); laminar skin friction on the two
-#: faces adds 2 x 1.328 / sqrt(Re_c) x (planform / frontal area), about 0.15 for the thin Fig. 7
-#: plate and 0.02 for the thick hexagon. 1.0 is taken for both, good to about +-30 %.
-PLATE_EDGE_CD = 1.0
-
-#: Density of agglomerated cork [kg/m^3] (cork boards and trivets: 200-400; natural cork
-#: 120-240). The paper gives the hexagon's mass (0.086 kg) but not its thickness; at this density
-#: the mass implies 41 mm (a 10 mm cork plate of its area would weigh 21 g), a real "2 1/2 D"
-#: prism. The same density is assumed for the simulation-only objects (Fig. 7, the ellipse).
-CORK_DENSITY = 300.0
-
-#: solve_ivp tolerances of the truth (DOP853): positions to ~1e-10 m over a 1 s flight
-ODE_RTOL = 1e-11
-ODE_ATOL = 1e-12
-
-#: Longest flight the truth integrates before giving up on an event (crossing a vertical line,
-#: the closest approach) [s]
-FLIGHT_HORIZON = 5.0
 
 #: The paper's camera rate: "more than 150 frames to be processed per second" (Sec. V) [Hz]
 CAMERA_RATE = 150.0
@@ -124,296 +90,6 @@ SWEEP_STEP = 5e-4
 
 #: Root-finding tolerance on times [s] (brentq xtol) and on speeds [m/s]
 ROOT_XTOL = 1e-13
-
-
-# --- drag ------------------------------------------------------------------------------------
-
-@dataclass(frozen=True)
-class Drag:
-    """Quadratic air drag F = -1/2 rho C_d A |v| v on the centre of mass; no torque.
-
-    The object's acceleration is -k |v| v with k = rho C_d A / (2 m) [1/m]; its terminal speed
-    in a vertical fall is sqrt(g / k) = sqrt(2 m g / (rho C_d A)). Lift is not modelled: a plate
-    flying edge-on in its own plane is symmetric about that plane, and the ping-pong ball's spin
-    (and so its Magnus force) is ignored, as the paper's estimator ignored it (Sec. V).
-    """
-
-    cd: float                  #: drag coefficient C_d on the reference area [-]
-    area: float                #: reference (frontal) area A [m^2]
-    rho: float = AIR_DENSITY   #: air density [kg/m^3]
-    note: str = ""             #: where C_d and A came from
-
-    def __post_init__(self):
-        for name in ("cd", "area", "rho"):
-            v = getattr(self, name)
-            if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"drag.{name} = {v}: must be finite and >= 0")
-
-    def k(self, mass: float) -> float:
-        """k = rho C_d A / (2 m) [1/m]: the drag acceleration is -k |v| v."""
-        if not mass > 0:
-            raise ValueError(f"mass = {mass}: must be > 0 kg")
-        return 0.5 * self.rho * self.cd * self.area / mass
-
-    def terminal_speed(self, mass: float, g: float = GRAVITY) -> float:
-        """sqrt(2 m g / (rho C_d A)) [m/s] (inf without drag)."""
-        k = self.k(mass)
-        return math.sqrt(g / k) if k > 0 else math.inf
-
-    @classmethod
-    def sphere(cls, radius: float, cd: float = SPHERE_CD) -> "Drag":
-        """A sphere of ``radius`` [m]: A = pi r^2, C_d of :data:`SPHERE_CD`."""
-        return cls(cd, math.pi * radius * radius, note=f"sphere r = {radius} m, C_d = {cd}")
-
-    @classmethod
-    def plate(cls, perimeter: float, thickness: float, cd: float = PLATE_EDGE_CD) -> "Drag":
-        """A convex plate of ``thickness`` [m] flying edge-on in its own plane.
-
-        Its frontal area is thickness x breadth, the breadth perpendicular to the velocity. The
-        object spins (and the velocity turns), so the constant area uses the breadth averaged
-        over directions, which for a convex outline is perimeter / pi (Cauchy's formula): for
-        the Fig. 8b hexagon 99 mm, between its 90 mm and 104 mm extremes.
-        """
-        return cls(cd, thickness * perimeter / math.pi,
-                   note=f"edge-on plate {thickness * 1e3:.1f} mm thick, mean breadth "
-                        f"{perimeter / math.pi * 1e3:.1f} mm, C_d = {cd}")
-
-
-def _outline_area_perimeter(spec: ObjectSpec) -> tuple[float, float]:
-    if spec.shape == "polygon":
-        v = np.asarray(spec.vertices, dtype=float)
-        x, y = v.T
-        area = 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
-        perimeter = float(np.sum(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
-        return area, perimeter
-    a, b = spec.semi_axes if spec.shape == "ellipse" else (spec.radius, spec.radius)
-    h = ((a - b) / (a + b)) ** 2  # Ramanujan's second approximation, exact for a circle
-    return math.pi * a * b, math.pi * (a + b) * (1 + 3 * h / (10 + math.sqrt(4 - 3 * h)))
-
-
-def drag_for(spec: ObjectSpec, thickness: float | None = None, density: float = CORK_DENSITY) -> Drag:
-    """The documented drag of a problem's object.
-
-    A circle is a sphere of its radius (the ping-pong ball of Sec. V: C_d 0.47, A = pi r^2 =
-    1.26e-3 m^2, k = 0.132 1/m for 2.7 g). Polygons and ellipses are 2.5D plates flying edge-on
-    (:meth:`Drag.plate`), of ``thickness`` or, if None, of the thickness their mass gives at
-    ``density`` [kg/m^3]: the Fig. 8b hexagon 40.8 mm (A = 4.05e-3 m^2, k = 0.0284 1/m), the
-    Fig. 7 polygon 6.2 mm (A = 7.4e-4 m^2, k = 0.0256 1/m).
-    """
-    if spec.shape == "circle":
-        return Drag.sphere(spec.radius)
-    area, perimeter = _outline_area_perimeter(spec)
-    if thickness is None:
-        thickness = spec.mass / (density * area)
-    return Drag.plate(perimeter, thickness)
-
-
-def drag_k(drag: Drag | None, mass: float) -> float:
-    """k of ``drag`` for ``mass`` (0 for no drag)."""
-    return 0.0 if drag is None else drag.k(mass)
-
-
-# --- flight with drag ------------------------------------------------------------------------
-
-#: added to |v| where the drag Jacobian divides by it (the limit at v = 0 is -k |v| I = 0)
-TINY_SPEED = 1e-300
-
-def drag_acceleration(vx, vy, k, g, sqrt=np.sqrt, jacobian=False):
-    """dv/dt = -k|v|v - (0, g) and, if asked, D = d(dv/dt)/dv as (d11, d12, d22) (symmetric):
-    the one source of the drag model (flight_derivative, flight_jacobian, the solve_ivp
-    right-hand side and the filter's RK4 all call it).
-
-    Works on floats (``sqrt = math.sqrt``, the per-frame path) and on arrays (``np.sqrt``)."""
-    sp = sqrt(vx * vx + vy * vy)
-    ax, ay = -k * sp * vx, -g - k * sp * vy
-    if not jacobian:
-        return ax, ay, None
-    inv = 1.0 / (sp + TINY_SPEED)
-    return ax, ay, (-k * (sp + vx * vx * inv), -k * vx * vy * inv, -k * (sp + vy * vy * inv))
-
-
-def flight_derivative(state, k: float, g: float = GRAVITY):
-    """d/dt (x, y, vx, vy, angle, omega) = (vx, vy, -k |v| vx, -g - k |v| vy, omega, 0).
-
-    Vectorised over leading axes of ``state`` (..., 6). Constant spin: the aerodynamic torque
-    on the paper's objects changes omega by well under 1 % per second of flight (a disc spinning
-    in air, C_m ~ 3.87 / sqrt(Re_omega)), so the issue's constant spin is kept.
-    """
-    s = np.asarray(state, dtype=float)
-    vx, vy, w = s[..., 2], s[..., 3], s[..., 5]
-    ax, ay, _ = drag_acceleration(vx, vy, k, g)
-    return np.stack([vx, vy, ax, ay, w, np.zeros_like(w)], axis=-1)
-
-
-def flight_jacobian(state, k: float):
-    """d f / d state of :func:`flight_derivative`, shape (..., 6, 6), for an EKF.
-
-    The drag block is d(-k |v| v)/dv = -k (|v| I + v v^T / |v|) (-k |v| I at v = 0).
-    """
-    s = np.asarray(state, dtype=float)
-    _, _, (d11, d12, d22) = drag_acceleration(s[..., 2], s[..., 3], k, 0.0, jacobian=True)
-    F = np.zeros(s.shape[:-1] + (6, 6))
-    F[..., 0, 2] = F[..., 1, 3] = F[..., 4, 5] = 1.0
-    F[..., 2, 2], F[..., 2, 3], F[..., 3, 2], F[..., 3, 3] = d11, d12, d12, d22
-    return F
-
-
-def _rhs(k: float, g: float):
-    def f(t, y):
-        ax, ay, _ = drag_acceleration(y[2], y[3], k, g, math.sqrt)
-        return [y[2], y[3], ax, ay, y[5], 0.0]
-    return f
-
-
-def _as_state(state0) -> np.ndarray:
-    s = np.asarray(state0, dtype=float).reshape(-1)
-    if s.shape != (6,) or not np.all(np.isfinite(s)):
-        raise ValueError(f"state = {state0!r}: must be 6 finite numbers (x, y, vx, vy, angle, omega)")
-    return s
-
-
-def simulate_flight(state0, times, mass: float, drag: Drag | None, g: float = GRAVITY, t0: float = 0.0):
-    """States (x, y, vx, vy, angle, omega) at ``times`` [s] of the flight that is at ``state0``
-    at ``t0``, with drag and gravity, by solve_ivp (DOP853, :data:`ODE_RTOL`, :data:`ODE_ATOL`).
-
-    Times may lie on either side of t0 (integrated backwards from t0 for the earlier ones).
-    Returns shape times.shape + (6,). Always integrates, also without drag (the closed form is
-    :func:`bat_opt.objects.flight_state`; :class:`DragFlight` uses it when k = 0).
-    """
-    s0 = _as_state(state0)
-    t = np.asarray(times, dtype=float)
-    flat = t.reshape(-1)
-    out = np.empty((flat.size, 6))
-    f = _rhs(drag_k(drag, mass), g)
-    for side in (1.0, -1.0):
-        idx = np.flatnonzero((flat - t0) * side > 0)
-        if idx.size == 0:
-            continue
-        order = idx[np.argsort(side * flat[idx])]
-        sol = solve_ivp(f, (t0, flat[order[-1]]), s0, method="DOP853", t_eval=flat[order],
-                        rtol=ODE_RTOL, atol=ODE_ATOL)
-        if not sol.success:
-            raise RuntimeError(f"flight integration failed: {sol.message}")
-        out[order] = sol.y.T
-    out[flat == t0] = s0
-    return out.reshape(t.shape + (6,))
-
-
-@dataclass(frozen=True)
-class DragFlight:
-    """The true flight: at ``state0`` at time ``t0``, then gravity and drag.
-
-    ``at(t)`` returns the tuple (x, y, vx, vy, angle, omega) like
-    :meth:`bat_opt.objects.Flight.at`; without drag it is the paper's closed form.
-    """
-
-    state0: tuple[float, float, float, float, float, float]  #: (x, y, vx, vy, angle, omega) [SI]
-    mass: float                 #: m_o [kg]
-    drag: Drag | None = None
-    g: float = GRAVITY          #: [m/s^2]
-    t0: float = 0.0             #: time of state0 [s]
-
-    @property
-    def k(self) -> float:
-        return drag_k(self.drag, self.mass)
-
-    def states(self, t) -> np.ndarray:
-        """States at time(s) t as an array of shape t.shape + (6,)."""
-        t = np.asarray(t, dtype=float)
-        if self.k == 0.0:
-            return np.stack(flight_state(*self.state0, self.g, t - self.t0), axis=-1)
-        return simulate_flight(self.state0, t, self.mass, self.drag, self.g, self.t0)
-
-    def at(self, t):
-        s = self.states(t)
-        return tuple(s[..., i] for i in range(6))
-
-
-def cross_vertical(state0, x_line: float, mass: float, drag: Drag | None, g: float = GRAVITY,
-                   t0: float = 0.0, horizon: float = FLIGHT_HORIZON):
-    """(t, state) where the flight from ``state0`` at ``t0`` first reaches the vertical line
-    x = ``x_line``, or None if it does not within ``horizon`` seconds.
-
-    Drag never reverses vx, so the line is reached only if it lies ahead; without drag the
-    crossing is the closed form t = (x_line - x) / vx.
-    """
-    s0 = _as_state(state0)
-    ahead = (x_line - s0[0]) * s0[2]
-    if x_line == s0[0]:
-        return float(t0), s0
-    if ahead <= 0:
-        return None
-    k = drag_k(drag, mass)
-    if k == 0.0:
-        dt = (x_line - s0[0]) / s0[2]
-        if dt > horizon:
-            return None
-        s = np.array(flight_state(*s0, g, dt), dtype=float)
-        s[0] = x_line
-        return float(t0 + dt), s
-
-    def hit(t, y):
-        return y[0] - x_line
-    hit.terminal = True
-    sol = solve_ivp(_rhs(k, g), (t0, t0 + horizon), s0, method="DOP853", events=hit,
-                    rtol=ODE_RTOL, atol=ODE_ATOL)
-    if not sol.success or sol.t_events[0].size == 0:
-        return None
-    return float(sol.t_events[0][0]), sol.y_events[0][0]
-
-
-def closest_approach_to(state0, point, mass: float, drag: Drag | None, g: float = GRAVITY,
-                        t0: float = 0.0, horizon: float = FLIGHT_HORIZON):
-    """(t, distance): the closest approach for t >= t0 of the centre to ``point``.
-
-    Without drag: :func:`bat_opt.verify.closest_approach` (the same numbers resimulate gives).
-    With drag: the minima of |p - d| are the events (p - d) . v = 0 crossing upwards; the
-    integration stops once the object falls below d_y - |p(t0) - d|, from where (vy < 0 for
-    good under gravity and drag) it can only move away.
-    """
-    s0 = _as_state(state0)
-    dx, dy = (float(v) for v in point)
-    k = drag_k(drag, mass)
-    if k == 0.0:
-        t, dist = closest_approach(s0[0], s0[1], s0[2], s0[3], dx, dy, g)
-        return float(t0 + t), dist
-    d0 = math.hypot(s0[0] - dx, s0[1] - dy)
-
-    def minimum(t, y):
-        return (y[0] - dx) * y[2] + (y[1] - dy) * y[3]
-    minimum.direction = 1.0
-
-    def gone(t, y):
-        return y[1] - (dy - d0)
-    gone.terminal, gone.direction = True, -1.0
-    sol = solve_ivp(_rhs(k, g), (t0, t0 + horizon), s0, method="DOP853", events=(minimum, gone),
-                    rtol=ODE_RTOL, atol=ODE_ATOL)
-    ts = np.concatenate([[t0], sol.t_events[0], [sol.t[-1]]])
-    ys = np.vstack([s0[None, :], sol.y_events[0].reshape(-1, 6), sol.y[:, -1][None, :]])
-    dist = np.hypot(ys[:, 0] - dx, ys[:, 1] - dy)
-    j = int(np.argmin(dist))
-    return float(ts[j]), float(dist[j])
-
-
-def propagate(state, dt: float, n: int, mass: float, drag: Drag | None, g: float = GRAVITY) -> np.ndarray:
-    """n classical RK4 steps of length dt [s] (negative: backwards) of :func:`flight_derivative`.
-
-    Vectorised over a batch of states (..., 6); returns shape (n + 1, ..., 6), the first entry
-    the input. One step per camera frame (dt = 1/150 s) keeps the position within 1e-7 m of the
-    solve_ivp truth over a 1 s ping-pong flight (tests/test_world.py).
-    """
-    k = drag_k(drag, mass)
-    s = np.asarray(state, dtype=float)
-    out = np.empty((n + 1,) + s.shape)
-    out[0] = s
-    for i in range(n):
-        k1 = flight_derivative(s, k, g)
-        k2 = flight_derivative(s + 0.5 * dt * k1, k, g)
-        k3 = flight_derivative(s + 0.5 * dt * k2, k, g)
-        k4 = flight_derivative(s + dt * k3, k, g)
-        s = s + dt / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-        out[i + 1] = s
-    return out
 
 
 # --- camera ----------------------------------------------------------------------------------
@@ -537,10 +213,10 @@ class HandThrow:
         """The true flight from the release at t = 0."""
         return DragFlight(self.state0, self.mass, self.drag, self.g)
 
-    def throw_at(self, t: float) -> Throw:
-        """The true state at time t as a :class:`bat_opt.problem.Throw` (the planner's t = 0)."""
+    def throw_at(self, t: float) -> FreeFlight:
+        """The drag-free flight from the true state at time t (that time as the planner's t = 0)."""
         x, y, vx, vy, a, w = (float(v) for v in self.flight().states(t))
-        return Throw((x, y), (vx, vy), a, w)
+        return FreeFlight((x, y), (vx, vy), a, w, self.g)
 
 
 def nominal_hit_point(problem: Problem) -> tuple[float, float]:
@@ -549,7 +225,7 @@ def nominal_hit_point(problem: Problem) -> tuple[float, float]:
     fl = problem.flight
     t = problem.task.hit_time
     if t is None:
-        window = fl.reach_interval(problem.arm.reach)
+        window = reach_window(fl, problem.arm.reach)
         if window is None:
             raise ValueError(f"problem {problem.name!r}: its throw never comes within the bat's reach "
                              f"({problem.arm.reach:.3f} m of J1), so there is no hit region to throw at")
@@ -578,7 +254,7 @@ def random_hand_throws(rng, n: int, around: Problem, drag="object",
     if isinstance(drag, str):
         if drag != "object":
             raise ValueError(f'drag = {drag!r}: must be "object", a Drag or None')
-        drag = drag_for(P.object)
+        drag = drag_for(P.object.shape, P.object.mass)
     m, g, sp = P.object.mass, P.model.gravity, spread
     hx0, hy0 = nominal_hit_point(P)
     limit = P.arm.reach - sp.reach_margin
@@ -591,7 +267,7 @@ def random_hand_throws(rng, n: int, around: Problem, drag="object",
         xL, yL = rng.uniform(*sp.launch_x), rng.uniform(*sp.launch_y)
         alpha = rng.uniform(*sp.elevation)
         angle = rng.uniform(0.0, 2.0 * math.pi)
-        omega = P.throw.angular_velocity + rng.uniform(-sp.spin, sp.spin)
+        omega = float(P.flight.at(0.0)[5]) + rng.uniform(-sp.spin, sp.spin)
         hx, hy = hx0 + r * math.cos(psi), hy0 + r * math.sin(psi)
         if math.hypot(hx, hy) > limit or hx >= xL:
             continue
@@ -680,7 +356,7 @@ def _resim(problem: Problem, state, theta, theta_dot) -> Resimulation:
     """resimulate with the object at ``state`` at the hit: the problem's throw replaced by that
     state at t = 0 (Flight.at(0) returns it exactly)."""
     x, y, vx, vy, a, w = (float(v) for v in state)
-    return resimulate(replace(problem, throw=Throw((x, y), (vx, vy), a, w)), 0.0, theta, theta_dot)
+    return resimulate(problem.with_flight(FreeFlight((x, y), (vx, vy), a, w, problem.model.gravity)), 0.0, theta, theta_dot)
 
 
 def _on_bat(problem: Problem, a: float) -> bool:
@@ -722,7 +398,7 @@ def bat_truth(problem: Problem, state, theta, theta_dot, drag: Drag | None = Non
         raise ValueError(f"contact = {contact!r}: must be one of {CONTACT_MODES}")
     P = problem
     m, g = P.object.mass, P.model.gravity
-    s_hit = _as_state(state)
+    s_hit = as_state(state)
     theta = (float(theta[0]), float(theta[1]))
     theta_dot = (float(theta_dot[0]), float(theta_dot[1]))
     path = arm_path or (lambda dt: ((theta[0] + theta_dot[0] * dt, theta[1] + theta_dot[1] * dt), theta_dot))
