@@ -78,7 +78,7 @@ class PlannerSettings:
 
 @dataclass(frozen=True)
 class Wam:
-    """How the planar joints map to the 4-DOF WAM (issue "WAM joint commands").
+    """How the planar joints map to the 4-DOF WAM (the mapping: bat_opt.trajectory.wam).
 
     WAM joint 2 = joint2_sign * theta1 + joint2_offset, WAM joint 4 = joint4_sign * theta2 +
     joint4_offset; joints 1 and 3 are held. The defaults reproduce Table I: Theta_1 =
@@ -97,20 +97,6 @@ class Wam:
     joint4_sign: float = 1.0
     #: mechanical ranges of WAM joints 1..4 [rad]
     ranges: tuple = ((-2.6, 2.6), (-2.0, 2.0), (-2.8, 2.8), (-0.9, 3.1))
-
-    def to_wam(self, theta1, theta2, branch: str = "standard"):
-        """Planar angles (or rates, with offsets dropped by the caller) -> WAM joints 1..4."""
-        s4 = self.joint4_sign * (1.0 if branch == "standard" else -1.0)
-        j3 = self.joint3 if branch == "standard" else self.mirrored_joint3
-        th1, th2 = np.asarray(theta1, dtype=float), np.asarray(theta2, dtype=float)
-        return np.stack([np.full_like(th1, self.joint1), self.joint2_sign * th1 + self.joint2_offset,
-                         np.full_like(th1, j3), s4 * th2 + self.joint4_offset], axis=-1)
-
-    def rates_to_wam(self, theta1_dot, theta2_dot, branch: str = "standard"):
-        s4 = self.joint4_sign * (1.0 if branch == "standard" else -1.0)
-        d1, d2 = np.asarray(theta1_dot, dtype=float), np.asarray(theta2_dot, dtype=float)
-        z = np.zeros_like(d1)
-        return np.stack([z, self.joint2_sign * d1, z, s4 * d2], axis=-1)
 
 
 @dataclass(frozen=True)

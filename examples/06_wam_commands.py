@@ -3,7 +3,7 @@
 For the paper's examples and 100 seeded random problems (bat_opt.random_problems, seed 0), plan
 with the discretised planner and the hit_state NLP, under the printed (29) ("paper" swing
 model) and under (29) with the jerk ramps ("jerk-limited"), then turn every plan into 500 Hz
-joint commands (bat_opt.commands.build_commands) and report:
+joint commands (bat_opt.trajectory.commands.build_commands) and report:
 
 - how many swings fit the time budget t_hit - tau_p,
 - how many keep every sampled joint torque inside the WAM's limits (60 / 30 N m, joints 2 / 4),
@@ -49,7 +49,7 @@ for swing in ("paper", "jerk-limited"):
             tips, times = [], []
             for Q, plan in plans:
                 cmd = build_commands(Q, plan, generator)
-                if not hasattr(cmd, "checks"):
+                if not cmd.made:
                     continue
                 fits += 1
                 torque_ok += bool(cmd.checks["torque 1"][2] and cmd.checks["torque 2"][2])

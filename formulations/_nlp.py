@@ -27,6 +27,7 @@ from bat_opt.model import impact as I
 from bat_opt.model import swing as S
 from bat_opt.model.backend import rotate
 from bat_opt.model.arm import Arm
+from bat_opt.model.braking import braking_end
 from bat_opt.model.flight import flight_state
 
 VARIABLES = ("s", "theta1", "theta2", "theta1_dot", "theta2_dot", "tau", "tau1", "tau2", "c", "t")
@@ -113,8 +114,6 @@ def _model(st: Structure):
     g += [(k, v, -ca.inf, 0.0) for k, v in ineq.items()]
     g += [(k, v, 0.0, 0.0) for k, v in eq.items()]
     if st.brake:
-        from bat_opt.trajectory.commands import braking_end
-
         (e1, e2), _ = braking_end(arm, th1, th2, th1d, th2d, a, nx, ny, c * P["m_o"])
         g += [("follow-through: theta1 stops inside Theta_1", e1, arm.theta1_range[0], arm.theta1_range[1]),
               ("follow-through: theta2 stops above Theta_2", e2 - P["th2_lo"], 0.0, ca.inf),

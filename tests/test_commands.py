@@ -10,8 +10,10 @@ import pytest
 from bat_opt import Arm, default_problem
 from bat_opt.model.arm import energy, inverse_dynamics
 from bat_opt.cli import main
-from bat_opt.trajectory.commands import (HIT_POSITION_TOL, HIT_VELOCITY_TOL, LIMIT_RTOL, Limits, _ruckig_calculate,
-                              _ruckig_input, braking_distance, build_commands)
+from bat_opt.model.braking import braking_distance
+from bat_opt.trajectory.base import LIMIT_RTOL, Limits
+from bat_opt.trajectory.commands import HIT_POSITION_TOL, HIT_VELOCITY_TOL, build_commands
+from bat_opt.trajectory.ruckig_swing import ruckig_calculate, ruckig_input
 from bat_opt.planners.discretised import plan as discretised_plan
 from bat_opt.trajectory.export import read, render
 from bat_opt.analysis.random_problems import random_problems
@@ -54,7 +56,7 @@ def test_braking_distance_is_ruckigs(v0):
     """The closed-form braking distance (used by the follow-through constraint) against the
     Ruckig velocity-interface brake it models."""
     limits = Limits.of(ARM)
-    traj, why = _ruckig_calculate(_ruckig_input((0.0, 0.0), (v0, v0), (0.0, 0.0), limits, interface="velocity"))
+    traj, why = ruckig_calculate(ruckig_input((0.0, 0.0), (v0, v0), (0.0, 0.0), limits, interface="velocity"))
     assert traj is not None, why
     end = traj.at_time(traj.duration)[0]
     for k in range(2):
@@ -109,7 +111,7 @@ def test_limits_honoured_on_random_plans():
             if not plan.ok:
                 continue
             cmd = build_commands(P, plan, "ruckig")
-            assert hasattr(cmd, "checks"), cmd.message   # the swing fits: (29) has the jerk ramps
+            assert cmd.made, cmd.reason   # the swing fits: (29) has the jerk ramps
             _within_limits(P, cmd)
             assert cmd.checks["hit position"][2] and cmd.checks["hit velocity"][2]
             n += 1
@@ -130,8 +132,8 @@ def test_toppra_generator_end_to_end():
     P = default_problem()
     plan = discretised_plan(P, hit_time=0.45)
     cmd = build_commands(P, plan, "toppra")
-    if not hasattr(cmd, "checks"):
-        pytest.fail(f"toppra found no swing: {cmd.message}")
+    if not cmd.made:
+        pytest.fail(f"toppra found no swing: {cmd.reason}")
     assert cmd.checks["hit position"][2] and cmd.checks["hit velocity"][2]
     _within_limits(P, cmd, jerk=False)
 

@@ -1,6 +1,6 @@
-"""The TOPP-RA swing generator (bat_opt.toppra_swing): the hit state at the end, the velocity,
+"""The TOPP-RA swing generator (bat_opt.trajectory.toppra_swing): the hit state at the end, the velocity,
 acceleration and torque limits at 500 Hz and between the grid points, clean failures, and the
-generator end to end through bat_opt.commands.build_commands.
+generator end to end through bat_opt.trajectory.commands.build_commands.
 
 Tolerances. TOPP-RA enforces its constraints at the grid points only; between them the sampled
 velocity overshoots by up to about 1e-4 of the limit with 100 grid intervals (measured on the
@@ -19,8 +19,9 @@ import pytest
 
 from bat_opt import default_problem, load_problem
 from bat_opt.model.arm import inverse_dynamics
-from bat_opt.trajectory.commands import (HIT_POSITION_TOL, HIT_VELOCITY_TOL, LIMIT_RTOL, Limits, SwingResult,
-                              build_commands, ruckig_swing)
+from bat_opt.trajectory.base import LIMIT_RTOL, Limits, SwingResult
+from bat_opt.trajectory.commands import HIT_POSITION_TOL, HIT_VELOCITY_TOL, build_commands
+from bat_opt.trajectory.ruckig_swing import ruckig_swing
 from bat_opt.planners.discretised import plan as discretised_plan
 from bat_opt.trajectory.toppra_swing import (END_TOL, MARGIN, ToppraSegment, hit_path, joint_time_bound, parametrize,
                                   swing_constraints, toppra_swing)
@@ -272,7 +273,7 @@ def test_build_commands_end_to_end():
     P = _problem("fig8a_pingpong")
     plan = discretised_plan(P)
     cmd = build_commands(P, plan, "toppra")
-    assert hasattr(cmd, "checks"), getattr(cmd, "message", "")
+    assert cmd.made, cmd.reason
     assert cmd.generator == "toppra" and cmd.swing.ok and cmd.swing.segment.name == "toppra"
     assert cmd.swing_start == pytest.approx(plan.t_hit - cmd.swing.time_optimal)
     h = cmd.hit_index

@@ -352,8 +352,8 @@ def cmd_export(args) -> int:
         print(f"bat-opt: no plan to export ({plan.status.value}): {plan.reason}", file=sys.stderr)
         return EXIT_INFEASIBLE
     cmd = build_commands(problem, plan, args.generator, rate=args.rate)
-    if not hasattr(cmd, "checks"):
-        print(f"bat-opt: no {args.generator} swing for the plan: {cmd.message}", file=sys.stderr)
+    if not cmd.made:
+        print(f"bat-opt: no {args.generator} swing for the plan: {cmd.reason}", file=sys.stderr)
         return EXIT_INFEASIBLE
     content = render(problem, plan, cmd, fmt)
     if args.out:

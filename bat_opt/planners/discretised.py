@@ -19,6 +19,7 @@ from bat_opt.model import arm as arm_model
 from bat_opt.model.impact import impact_gain, nWn_arm, task_roots
 from bat_opt.plan import Plan, Status
 from bat_opt.problem import Problem
+from bat_opt.model.braking import braking_end
 from bat_opt.model.swing import closest_feasible, lambdas, timing, velocity_set
 from bat_opt.verify import verify_plan
 
@@ -149,8 +150,6 @@ def evaluate(problem: Problem, times, branches=None, velocities: bool = True) ->
     if velocities and S and P.planner.brake:
         # the follow-through of each pose's minimum-energy state must stay inside Theta (a filter
         # on that state; the NLPs impose it as a constraint over the whole set)
-        from bat_opt.trajectory.commands import braking_end
-
         (e1, e2), _ = braking_end(arm, th1, th2, xd, lam1 + lam2 * xd, a, snx, sny, P.object.mass * sc)
         (lo1, hi1), (lo2, hi2) = arm.theta1_range, P.theta2_limits
         with np.errstate(invalid="ignore"):

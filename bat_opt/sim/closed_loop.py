@@ -25,7 +25,8 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from bat_opt.sim import world
-from bat_opt.trajectory.commands import Limits, RuckigSegment, _ruckig_calculate, _ruckig_input, ruckig_swing
+from bat_opt.trajectory.base import Limits
+from bat_opt.trajectory.ruckig_swing import ruckig_retarget, ruckig_swing
 from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
 from bat_opt.model.flight import reach_window
 from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF
@@ -348,7 +349,7 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
             rec.planned = True
             out.planned, t0_plan, plan0 = True, t, plan
             out.t_plan, out.t_hit = t, t + plan.t_hit
-            seg = _shift(swing.segment, t)
+            seg = swing.segment.shifted(t)
             out.commanded = (plan.theta, plan.theta_dot)
         else:
             # replan: the same hit time, in the first plan's time frame (its swing constraints);
@@ -361,12 +362,10 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
                 continue
             t_switch = t + tau_p
             q, dq, ddq = seg.sample(np.array([t_switch]))
-            inp = _ruckig_input(q[0], dq[0], ddq[0], limits, target=(plan.theta, plan.theta_dot))
-            inp.minimum_duration = out.t_hit - t_switch
-            traj, _ = _ruckig_calculate(inp)
-            if traj is None or abs(traj.duration - (out.t_hit - t_switch)) > 1e-9:
+            second = ruckig_retarget(t_switch, (q[0], dq[0], ddq[0]), (plan.theta, plan.theta_dot), out.t_hit, limits)
+            if second is None:
                 continue  # Ruckig cannot re-target in time: keep the swing
-            seg = _Switched(seg, RuckigSegment(t_switch, traj), t_switch)
+            seg = _Switched(seg, second, t_switch)
             out.commanded = (plan.theta, plan.theta_dot)
             out.replans += 1
     if not out.planned:
@@ -493,12 +492,6 @@ class _Shifted:
     @property
     def horizon(self) -> float:
         return self.f.horizon + self.dt
-
-
-def _shift(segment, dt):
-    """A segment planned in frame time, moved to absolute time."""
-    segment.start += dt
-    return segment
 
 
 class _Switched:

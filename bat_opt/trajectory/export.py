@@ -1,7 +1,7 @@
 """Write and read the exported WAM trajectories (CSV, ROS-style JSON, NPZ).
 
 Rows are control cycles at the WAM's rate, t from 0 at the first row, the four WAM joints
-(planar theta1, theta2 mapped to joints 2 and 4 by bat_opt.problem.Wam, joints 1 and 3 held):
+(planar theta1, theta2 mapped to joints 2 and 4 by bat_opt.trajectory.wam, joints 1 and 3 held):
 rest at the initial pose until the swing starts, the swing, the hit (the row at ``hit_time``
 holds the pre-impact hit state), the follow-through to rest.
 """
@@ -17,9 +17,9 @@ from pathlib import Path
 import numpy as np
 
 from bat_opt.trajectory.commands import Commands
+from bat_opt.trajectory.wam import JOINT_NAMES, joint_map, rates_to_wam, to_wam
 
 FORMATS = ("csv", "json", "npz")
-JOINT_NAMES = ["wam_j1", "wam_j2", "wam_j3", "wam_j4"]
 HEADER = ["t"] + [f"q{i}" for i in range(1, 5)] + [f"dq{i}" for i in range(1, 5)] + [f"ddq{i}" for i in range(1, 5)]
 
 
@@ -37,9 +37,9 @@ def _finite(v):
 
 def wam_arrays(problem, cmd: Commands):
     w = problem.wam
-    q = w.to_wam(cmd.q[:, 0], cmd.q[:, 1], problem.branch)
-    dq = w.rates_to_wam(cmd.dq[:, 0], cmd.dq[:, 1], problem.branch)
-    ddq = w.rates_to_wam(cmd.ddq[:, 0], cmd.ddq[:, 1], problem.branch)
+    q = to_wam(w, cmd.q[:, 0], cmd.q[:, 1], problem.branch)
+    dq = rates_to_wam(w, cmd.dq[:, 0], cmd.dq[:, 1], problem.branch)
+    ddq = rates_to_wam(w, cmd.ddq[:, 0], cmd.ddq[:, 1], problem.branch)
     return q, dq, ddq
 
 
@@ -57,11 +57,7 @@ def meta(problem, plan, cmd: Commands) -> dict:
         "swing_time_optimal_s": cmd.swing.time_optimal,
         "swing_budget_s": cmd.swing.budget,
         "joint_names": JOINT_NAMES,
-        "joint_map": {"joint1": w.joint1, "joint3": w.joint3 if problem.branch == "standard" else w.mirrored_joint3,
-                      "joint2": {"sign": w.joint2_sign, "offset": w.joint2_offset, "of": "theta1"},
-                      "joint4": {"sign": w.joint4_sign * (1 if problem.branch == "standard" else -1),
-                                 "offset": w.joint4_offset, "of": "theta2"},
-                      "branch": problem.branch},
+        "joint_map": joint_map(w, problem.branch),
         "limits": {"velocity": list(arm.omega), "acceleration": list(arm.phi), "jerk": list(arm.jerk),
                    "torque": list(arm.torque), "joints": ["wam_j2", "wam_j4"],
                    "wam_ranges": [list(r) for r in w.ranges]},

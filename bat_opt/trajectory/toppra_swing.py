@@ -43,7 +43,7 @@ Grid: :data:`GRID_POINTS` = 100 intervals, one TOPP-RA call about 2.7 ms (25: 1.
 150: 3.5, 200: 4.3, 400: 7.6 ms); the duration is within 0.05 % of the 400-interval one (25
 intervals: 0.3 %) and the margin costs at most 0.1 %. Usually one or two time scales are tried.
 
-The result is a :class:`bat_opt.commands.SwingResult`; a planning failure (hit speed beyond
+The result is a :class:`bat_opt.trajectory.base.SwingResult`; a planning failure (hit speed beyond
 Omega, TOPP-RA's return code, a swing longer than the budget t_hit - tau_p) is a result with
 ``ok=False`` and a message, never an exception.
 """
@@ -58,7 +58,7 @@ import time
 import numpy as np
 
 from bat_opt.model import arm as A
-from bat_opt.trajectory.commands import LIMIT_RTOL, Segment, SwingResult
+from bat_opt.trajectory.base import LIMIT_RTOL, Segment, SwingResult, register_generator
 
 #: TOPP-RA grid intervals on [0, T] (measured trade-off above: about 2.7 ms a call, the duration
 #: within 0.05 % of a 400-interval grid, the between-grid overshoot (<= 1.2e-4) inside MARGIN)
@@ -224,6 +224,7 @@ def parametrize(path, constraints, grid_points: int = GRID_POINTS):
     return traj, inst.problem_data
 
 
+@register_generator("toppra")
 def toppra_swing(problem, plan, limits, *, grid_points: int = GRID_POINTS, margin: float = MARGIN,
                  time_scales=None) -> SwingResult:
     """The time-optimal swing along :func:`hit_path` from rest at the initial pose to the hit
@@ -235,7 +236,7 @@ def toppra_swing(problem, plan, limits, *, grid_points: int = GRID_POINTS, margi
     any T, if the trajectory misses the hit state, or if D exceeds the budget t_hit - tau_p.
     """
     q0 = np.asarray(problem.task.initial_pose, float)
-    budget = float(plan.t_hit - problem.task.planning_latency)
+    budget = float(problem.swing_budget(plan.t_hit))
 
     def fail(message, D=math.nan):
         return SwingResult(False, "toppra", message, time_optimal=D, budget=budget)
