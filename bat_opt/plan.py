@@ -1,8 +1,9 @@
 """The result of every planner: one :class:`Plan` type with a :class:`Status` saying why.
 
 "No feasible hit" is a normal answer (a status and a reason), not an exception. The discretised
-planner and every NLP formulation return this type; :func:`bat_opt.verify.verify_plan` fills the
-re-simulated fields and demotes a plan that fails its checks.
+planner and every NLP formulation return this type; a plan is a value:
+:func:`bat_opt.verify.verify_plan` returns a new plan with the re-simulated fields filled in, or
+demoted if it fails a check.
 """
 
 from __future__ import annotations
@@ -10,6 +11,8 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field
+
+import numpy as np
 
 
 class Status(enum.Enum):
@@ -43,7 +46,21 @@ STAGES = (Status.OUT_OF_REACH, Status.UNREACHABLE, Status.TASK_CONDITION, Status
           Status.NO_FEASIBLE_VELOCITY, Status.FOLLOW_THROUGH)
 
 
-@dataclass
+def json_value(v):
+    """``v`` for JSON: non-finite floats become None (null), numpy scalars Python numbers,
+    tuples lists, recursively through lists, tuples and dicts."""
+    if isinstance(v, (np.floating, np.integer)):
+        v = v.item()
+    if isinstance(v, float) and not math.isfinite(v):
+        return None
+    if isinstance(v, (list, tuple)):
+        return [json_value(x) for x in v]
+    if isinstance(v, dict):
+        return {k: json_value(x) for k, x in v.items()}
+    return v
+
+
+@dataclass(frozen=True)
 class Plan:
     status: Status
     planner: str
@@ -82,7 +99,7 @@ class Plan:
 
     def to_dict(self) -> dict:
         """The JSON form (README, "bat-opt solve --json")."""
-        f = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v
+        f = json_value
         vec = lambda v: [f(float(x)) for x in v]
         d = {
             "status": "ok" if self.ok else "infeasible",

@@ -10,7 +10,7 @@ and swing constraint with the model's own functions (the same ones the NLPs use)
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -96,7 +96,7 @@ def check_plan(problem, plan: Plan, sim: Resimulation | None = None) -> dict:
     sim = sim or resimulate(P, plan.t_hit, plan.theta, plan.theta_dot)
     out = {}
     ineq, eq = swing_residuals(arm, th1 - q0[0], th2 - q0[1], th1d, th2d, plan.tau, plan.tau1, plan.tau2,
-                               plan.t_hit - P.task.planning_latency, eps=P.swing_eps)
+                               P.swing_budget(plan.t_hit), eps=P.swing_eps)
     out.update({k: max(0.0, float(v)) for k, v in ineq.items()})
     out.update({k: abs(float(v)) for k, v in eq.items()})
     (a1, b1), (a2, b2) = arm.theta1_range, P.theta2_limits
@@ -124,21 +124,20 @@ def _tolerance(name: str) -> float:
 
 
 def verify_plan(problem, plan: Plan) -> Plan:
-    """Re-simulate ``plan``, store what the simulation says, and demote it if a check fails."""
+    """Re-simulate ``plan``: a new plan with what the simulation says (post-impact velocity,
+    flight time, target error), demoted to CHECK_FAILED with its violations if a check fails.
+    A plan that is not ok comes back unchanged."""
     if not plan.ok:
         return plan
     if not all(math.isfinite(v) for v in (*plan.theta, *plan.theta_dot, plan.tau, plan.tau1, plan.tau2, plan.t_hit)):
-        plan.status, plan.reason = Status.CHECK_FAILED, "the plan has non-finite values"
-        return plan
+        return replace(plan, status=Status.CHECK_FAILED, reason="the plan has non-finite values")
     sim = resimulate(problem, plan.t_hit, plan.theta, plan.theta_dot)
-    plan.object_velocity_after = tuple(float(v) for v in sim.velocity_after)
-    plan.object_angular_velocity_after = float(sim.angular_velocity_after)
-    plan.target_error = float(sim.target_error)
-    plan.flight_time = float(sim.flight_time)
+    plan = replace(plan, object_velocity_after=tuple(float(v) for v in sim.velocity_after),
+                   object_angular_velocity_after=float(sim.angular_velocity_after),
+                   target_error=float(sim.target_error), flight_time=float(sim.flight_time))
     checks = check_plan(problem, plan, sim)
     failed = {k: v for k, v in checks.items() if not v <= _tolerance(k)}
     if failed:
-        plan.status = Status.CHECK_FAILED
-        plan.violations = failed
-        plan.reason = "failed checks: " + ", ".join(f"{k} by {v:.3g}" for k, v in failed.items())
+        plan = replace(plan, status=Status.CHECK_FAILED, violations=failed,
+                       reason="failed checks: " + ", ".join(f"{k} by {v:.3g}" for k, v in failed.items()))
     return plan

@@ -19,7 +19,7 @@ import numpy as np
 
 from bat_opt.planners import discretised
 from bat_opt.analysis.random_problems import random_problems
-from formulations import hit_state, prepare
+from bat_opt import get_planner, solve
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 80
 REPEATS = 5
@@ -44,7 +44,7 @@ cases = []
 for P in random_problems(N, seed=5):
     d = discretised.plan(P)
     if d.ok:
-        prepare(P)
+        get_planner("nlp").prepare(P)
         cases.append((P, d))
 print(f"{len(cases)} of {N} random problems have a discretised plan (seed 5).\n")
 
@@ -53,7 +53,7 @@ energy = {}
 for strategy in ("best", "branches", "all"):
     ts, E, starts = [], [], []
     for P, d in cases:
-        plan, t = timed(lambda: hit_state.solve(P, hit_time=d.t_hit, starts=strategy))
+        plan, t = timed(lambda: solve(P, "nlp", hit_time=d.t_hit, starts=strategy))
         ts.append(1e3 * t)
         E.append(plan.energy if plan.ok else np.inf)
         starts.append(plan.starts)
@@ -67,10 +67,10 @@ for s in ("best", "branches"):
 print("\nPart 2: the hit time moves by one camera frame (1/150 s)")
 cold_t, warm_t, cold_it, warm_it, dE, fails = [], [], [], [], [], 0
 for P, d in cases:
-    first = hit_state.solve(P, hit_time=d.t_hit)
+    first = solve(P, "nlp", hit_time=d.t_hit)
     t_next = d.t_hit + FRAME
-    cold, tc = timed(lambda: hit_state.solve(P, hit_time=t_next))
-    warm, tw = timed(lambda: hit_state.solve(P, hit_time=t_next, warm=first.solver_state))
+    cold, tc = timed(lambda: solve(P, "nlp", hit_time=t_next))
+    warm, tw = timed(lambda: solve(P, "nlp", hit_time=t_next, warm=first.solver_state))
     if not (cold.ok and warm.ok):
         fails += 1
         continue

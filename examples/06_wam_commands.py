@@ -25,14 +25,14 @@ from bat_opt import default_problem, load_problem
 from bat_opt.planners import discretised
 from bat_opt.trajectory.commands import build_commands
 from bat_opt.analysis.random_problems import random_problems
-from formulations import hit_state, prepare
+from bat_opt import get_planner, solve
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 100
 EX = Path(__file__).resolve().parent
 base = [default_problem()] + [load_problem(EX / f"{n}.toml") for n in ("fig7_polygon", "fig8a_pingpong", "fig8b_hexagon")]
 problems = base + random_problems(N, seed=0)
 for P in problems:
-    prepare(P)
+    get_planner("nlp").prepare(P)
 print(f"{len(problems)} problems: the default (Figs. 5-6), Figs. 7, 8a, 8b and {N} random throws (seed 0).\n")
 
 rows = []
@@ -41,7 +41,7 @@ for swing in ("paper", "jerk-limited"):
         plans = []
         for P in problems:
             Q = replace(P, model=replace(P.model, swing=swing))
-            plan = discretised.plan(Q) if planner == "discretised" else hit_state.solve(Q)
+            plan = discretised.plan(Q) if planner == "discretised" else solve(Q, "nlp")
             if plan.ok:
                 plans.append((Q, plan))
         for generator in ("ruckig", "paper", "toppra"):

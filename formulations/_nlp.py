@@ -101,7 +101,7 @@ def _model(st: Structure):
     v_bn = v_on + c / I.impact_gain(nWn, P["e"], P["m_o"])
     g1, g2 = A.contact_jacobian_n(arm, th1, th2, a, nx, ny)
     ineq, eq = S.swing_residuals(arm, th1 - P["q01"], th2 - P["q02"], th1d, th2d, tau, tau1, tau2,
-                                 t - P["tau_p"], smooth=True, eps=(P["eps1"], P["eps2"]))
+                                 S.swing_budget(t, P["tau_p"]), smooth=True, eps=(P["eps1"], P["eps2"]))
     g = [
         ("(16) n.l2 = 0", r16, 0.0, 0.0),
         ("(17) n.(p - J2) = 0", r17, 0.0, 0.0),

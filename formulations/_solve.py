@@ -2,7 +2,7 @@
 
 Discrete choices (the arm configuration of (20), the root of (12), the polygon vertex) do not
 fit a smooth NLP; each is fixed by a start. Starts come from the discretised planner's states at
-the same hit time(s) (bat_opt.discretised.evaluate), grouped by those choices:
+the same hit time(s) (bat_opt.candidates.evaluate), grouped by those choices:
 
 - "best": only the discretised optimum;
 - "branches" (default): the best state of every (configuration, root, vertex) group;
@@ -18,10 +18,12 @@ import time
 
 import numpy as np
 
-from bat_opt.planners import discretised
-from bat_opt.plan import Plan, Status
+from dataclasses import replace
+
+from bat_opt.candidates import States, state_energy
 from bat_opt.model.flight import FreeFlight
 from bat_opt.model.swing import timing
+from bat_opt.plan import Plan, Status
 from bat_opt.verify import verify_plan
 
 from ._nlp import PARAMETERS, VARIABLES, Structure, build
@@ -66,7 +68,7 @@ def bounds(problem, free_time: bool, s_bounds, t_bounds):
     return np.array(lo), np.array(hi)
 
 
-def select_starts(problem, st: discretised.States, strategy: str, time_index=None, limit: int = 6):
+def select_starts(problem, st: States, strategy: str, time_index=None, limit: int = 6):
     """Indices of the states to start from (see the module docstring)."""
     if strategy not in START_STRATEGIES:
         raise ValueError(f"starts {strategy!r}: expected one of {', '.join(START_STRATEGIES)}")
@@ -77,7 +79,7 @@ def select_starts(problem, st: discretised.States, strategy: str, time_index=Non
         # may find a velocity the sampling missed
         feasible, energy = pool, np.zeros(len(pool))
     else:
-        energy = discretised.state_energy(problem, st, feasible)
+        energy = state_energy(problem, st, feasible)
     if len(feasible) == 0:
         return []
     order = feasible[np.argsort(energy, kind="stable")]
@@ -93,7 +95,7 @@ def select_starts(problem, st: discretised.States, strategy: str, time_index=Non
     return list(groups.values())[:limit]
 
 
-def initial_point(problem, st: discretised.States, i: int, free_time: bool):
+def initial_point(problem, st: States, i: int, free_time: bool):
     t = float(st.times[st.ti[i]])
     shape_params, s_bounds, s0 = problem.object.shape.nlp_choice(float(st.s[i]))
     th1, th2 = float(st.theta1[i]), float(st.theta2[i])
@@ -101,7 +103,7 @@ def initial_point(problem, st: discretised.States, i: int, free_time: bool):
     th1d = float(st.theta1_dot[i]) if np.isfinite(st.theta1_dot[i]) else float(np.clip(st.eta_c[i], -w1, w1))
     th2d = float(st.lam1[i] + st.lam2[i] * th1d)
     q0 = problem.task.initial_pose
-    tau, tau1, tau2 = timing(th1 - q0[0], th2 - q0[1], th1d, th2d, *problem.arm.phi, t - problem.task.planning_latency,
+    tau, tau1, tau2 = timing(th1 - q0[0], th2 - q0[1], th1d, th2d, *problem.arm.phi, problem.swing_budget(t),
                              problem.swing_eps)
     guess = [s0, th1, th2, th1d, th2d, tau, tau1, tau2, float(st.c[i])]
     guess = [v if np.isfinite(v) else 0.0 for v in guess]
@@ -121,7 +123,7 @@ def solve_once(problem, built, z0, p, lbx, ubx, lam_x=None, lam_g=None):
     return sol, built.solver.stats()
 
 
-def to_plan(problem, built, sol, stats, p, free_time: bool, planner: str, lbx, ubx) -> Plan:
+def to_plan(problem, built, sol, stats, p, free_time: bool, planner: str, lbx, ubx, shape_params, s_bounds) -> Plan:
     z = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)  # undo Ipopt's 1e-8 bound relaxation
     names = VARIABLES if free_time else VARIABLES[:-1]
     v = dict(zip(names, z))
@@ -135,12 +137,13 @@ def to_plan(problem, built, sol, stats, p, free_time: bool, planner: str, lbx, u
     th1d, th2d = v["theta1_dot"], v["theta2_dot"]
     # tau1 at the midpoint of (31), as the paper chooses it (the energy does not depend on it)
     tau, tau1, tau2 = timing(v["theta1"] - q0[0], v["theta2"] - q0[1], th1d, th2d, *problem.arm.phi,
-                             t - problem.task.planning_latency, problem.swing_eps)
+                             problem.swing_budget(t), problem.swing_eps)
     plan = Plan(Status.OK, t_hit=t, theta=(v["theta1"], v["theta2"]), theta_dot=(th1d, th2d),
                 tau=float(tau), tau1=float(tau1), tau2=float(tau2), energy=E,
                 contact_point=(px, py), contact_normal=(nx, ny), v_bn=v_bn,
+                # the contact choice (vertex) a warm start from this plan must keep
                 solver_state={"x": z, "lam_x": np.array(sol["lam_x"]).ravel(), "lam_g": np.array(sol["lam_g"]).ravel(),
-                              "p": p},
+                              "p": p, "shape_params": tuple(shape_params), "s_bounds": tuple(s_bounds)},
                 **base)
     return verify_plan(problem, plan)
 
@@ -164,9 +167,7 @@ def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0),
         if sol is None:
             failures.append(stats["return_status"])
             continue
-        plan = to_plan(problem, built, sol, stats, p, free_time, planner, lbx, ubx)
-        # the contact choice (vertex) a warm start must keep
-        plan.solver_state.update(shape_params=tuple(shape_params), s_bounds=tuple(s_bounds))
+        plan = to_plan(problem, built, sol, stats, p, free_time, planner, lbx, ubx, shape_params, s_bounds)
         if plan.ok and (best is None or plan.energy < best.energy):
             best = plan
         elif not plan.ok:
@@ -178,6 +179,11 @@ def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0),
         reason = "; ".join(sorted(set(failures)))[:500]
         best = Plan(Status.SOLVER_FAILED, reason=f"no start converged to a verified plan ({n} starts: {reason})",
                     solver_status=failures[0] if failures else "", **base)
-    best.starts = n
-    best.solve_time_s = time.perf_counter() - t_start
-    return best
+    return replace(best, starts=n, solve_time_s=time.perf_counter() - t_start)
+
+
+def prepare(problem, free_time: bool) -> None:
+    """Build (once) the cold and warm solvers of this problem's structure, so that the first
+    timed solve does not include CasADi's code generation."""
+    for warm in (False, True):
+        build(structure(problem, free_time, warm))

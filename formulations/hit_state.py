@@ -1,51 +1,91 @@
-"""Formulation 1, ``hit_state``: the full hit state at a fixed hit time as an NLP.
+"""Formulation 1, ``nlp``: the full hit state at a fixed hit time as an NLP (CasADi + Ipopt).
 
-The hit time is given (argument or ``task.hit_time``) or chosen as the discretised planner chooses
-it (Algorithm 1's earliest usable hit time). Variables, constraints and cost: formulations._nlp.
-Starts: formulations._solve (multi-start over the discrete choices, from the discretised
-planner's states at that hit time).
+The hit state (contact s, theta, theta_dot, tau, tau1, tau2) at a given hit time is the
+minimum-energy point of the constraints (16)-(18), (12)-(14), (25)-(31) (formulations._nlp).
+The hit time is given (option or ``task.hit_time``) or chosen as the discretised planner
+chooses it (Algorithm 1's earliest usable hit time). Starts: one per discrete choice, from the
+discretised candidates at that hit time (formulations._solve).
 """
 
 from __future__ import annotations
 
+import math
 import time
+from dataclasses import dataclass, replace
 
-from bat_opt.planners import discretised
+from bat_opt.candidates import evaluate
+from bat_opt.planners.base import get_planner, options_error, register
 
-from ._solve import best_of, initial_point, select_starts
+from formulations._solve import START_STRATEGIES, best_of, initial_point, prepare, select_starts
 
 NAME = "nlp"
 
 
-def solve(problem, hit_time=None, starts: str = "branches", samples: int | None = None, warm=None,
-          max_hit_times=None, scan_from=0.0, **_):
-    """Plan the minimum-energy hit at a fixed hit time; returns a verified bat_opt.Plan.
+@dataclass(frozen=True)
+class HitStateOptions:
+    """Options of the fixed-time NLP."""
+
+    hit_time: float | None = None      #: solve at this hit time [s] (None: task.hit_time, else the scan's)
+    starts: str = "branches"           #: multi-start strategy: "best" | "branches" | "all"
+    samples: int | None = None         #: contact samples of the starts' discretisation (None: the problem's)
+    max_hit_times: int | None = None   #: when scanning for the hit time: at most this many ...
+    scan_from: float = 0.0             #: ... from this time on [s]
+
+    def __post_init__(self):
+        if self.starts not in START_STRATEGIES:
+            raise options_error(NAME, "starts", self.starts, "must be one of " + ", ".join(START_STRATEGIES))
+        if self.samples is not None and not (isinstance(self.samples, int) and self.samples >= 2):
+            raise options_error(NAME, "samples", self.samples, "must be an integer >= 2")
+        if self.hit_time is not None and not math.isfinite(self.hit_time):
+            raise options_error(NAME, "hit_time", self.hit_time, "must be a finite time [s]")
+
+
+def solve(problem, options: HitStateOptions | None = None, warm=None):
+    """Plan the minimum-energy hit at a fixed hit time; returns a verified bat_opt.plan.Plan.
 
     ``warm``: the ``solver_state`` of a neighbouring solution (a previous frame's plan); it is
     used as the start (with its multipliers) instead of the discretised states when its contact
     choice (vertex) matches, so repeated solves in a closed loop skip the multi-start.
     """
+    o = options or HitStateOptions()
     t0 = time.perf_counter()
-    P = problem if samples is None else problem.with_settings(samples=samples)
-    t = hit_time if hit_time is not None else P.task.hit_time
+    P = problem if o.samples is None else problem.with_settings(samples=o.samples)
+    t = o.hit_time if o.hit_time is not None else P.task.hit_time
+    discretised = get_planner("discretised")
     if t is None:
-        scan = discretised.plan(P, max_hit_times=max_hit_times, scan_from=scan_from)
+        scan = discretised.solve(P, discretised.Options(max_hit_times=o.max_hit_times, scan_from=o.scan_from))
         if not scan.ok:
-            scan.planner = NAME
-            return scan
+            return replace(scan, planner=NAME)
         t = scan.t_hit
     if warm is not None:
         pts = [(warm["x"], warm["shape_params"], warm["s_bounds"], t)]
         plan = best_of(P, pts, False, NAME, t_start=t0, warm=warm)
         if plan is not None and plan.ok:
             return plan
-    st = discretised.evaluate(P, [t])
-    idx = select_starts(P, st, starts)
+    st = evaluate(P, [t])
+    idx = select_starts(P, st, o.starts)
     if not idx:
-        fail = discretised.plan(P, hit_time=t)
-        fail.planner = NAME
-        fail.solve_time_s = time.perf_counter() - t0
-        return fail
+        fail = discretised.solve(P, discretised.Options(hit_time=t))
+        return replace(fail, planner=NAME, solve_time_s=time.perf_counter() - t0)
     pts = [initial_point(P, st, i, free_time=False) for i in idx]
     return best_of(P, pts, False, NAME, t_start=t0)
 
+
+class HitStatePlanner:
+    name = NAME
+    Options = HitStateOptions
+    warm_start = True
+    fixed_time = True
+    incremental_scan = True
+    compares_with = ("discretised",)
+
+    @staticmethod
+    def solve(problem, options=None, warm=None):
+        return solve(problem, options, warm)
+
+    @staticmethod
+    def prepare(problem) -> None:
+        prepare(problem, free_time=False)
+
+
+PLANNER = register(HitStatePlanner())

@@ -173,7 +173,8 @@ def test_usage_errors_exit_2(capsys):
     with pytest.raises(SystemExit) as e:
         main(["solve", "--planner", "magic"])
     assert e.value.code == 2
-    assert "invalid choice" in capsys.readouterr().err
+    err = capsys.readouterr().err
+    assert "unknown planner 'magic'" in err and "choose from discretised" in err
 
 
 def test_console_script_has_no_traceback(tmp_path):

@@ -17,7 +17,7 @@ from bat_opt.trajectory.ruckig_swing import ruckig_calculate, ruckig_input
 from bat_opt.planners.discretised import plan as discretised_plan
 from bat_opt.trajectory.export import read, render
 from bat_opt.analysis.random_problems import random_problems
-from formulations import hit_state
+from bat_opt import solve
 
 ARM = Arm()
 
@@ -107,7 +107,7 @@ def test_limits_honoured_on_random_plans():
     n = 0
     for P in random_problems(30, seed=11):
         P = jerk_limited(P)
-        for plan in (discretised_plan(P), hit_state.solve(P)):
+        for plan in (discretised_plan(P), solve(P, "nlp")):
             if not plan.ok:
                 continue
             cmd = build_commands(P, plan, "ruckig")
@@ -142,11 +142,11 @@ def test_follow_through_check_catches_leaving_the_range():
     """A plan whose braking would carry joint 1 past a (narrowed) Theta_1 is flagged; with the
     follow-through constraint both planners return hits the arm can stop after."""
     P = replace(default_problem(), arm=replace(default_problem().arm, theta1_range=(-0.31, 3.571)))
-    for plan in (discretised_plan(P, hit_time=0.39), hit_state.solve(P, hit_time=0.39)):
+    for plan in (discretised_plan(P, hit_time=0.39), solve(P, "nlp", hit_time=0.39)):
         cmd = build_commands(P, plan, "paper")
         assert cmd.checks["Theta_1 (planar)"][2] is False and not cmd.ok
     Q = P.with_settings(brake=True)
-    for plan in (discretised_plan(Q, hit_time=0.39), hit_state.solve(Q, hit_time=0.39)):
+    for plan in (discretised_plan(Q, hit_time=0.39), solve(Q, "nlp", hit_time=0.39)):
         assert plan.ok
         cmd = build_commands(Q, plan, "paper")
         assert cmd.checks["Theta_1 (planar)"][2] is True

@@ -10,7 +10,7 @@ from bat_opt import Status, default_problem, load_problem, resimulate, verify_pl
 from bat_opt.model.constants import TARGET_TOL
 from bat_opt.planners.discretised import plan as discretised_plan
 from bat_opt.analysis.random_problems import random_problems
-from formulations import free_time, hit_state
+from bat_opt import solve
 from formulations import _nlp
 
 EX = Path(__file__).resolve().parents[1] / "examples"
@@ -38,7 +38,7 @@ CASES = [
 def test_hit_state_never_loses_to_discretised_and_matches_dense(shape, make, t, models):
     P = with_models(make(), *models)
     d = discretised_plan(P, hit_time=t)
-    n = hit_state.solve(P, hit_time=t)
+    n = solve(P, "nlp", hit_time=t)
     assert d.ok and n.ok, (d.reason, n.reason)
     assert n.energy <= d.energy + ENERGY_TIE
     assert n.target_error <= TARGET_TOL
@@ -53,7 +53,7 @@ def test_polygon_against_dense_normal_fans():
     to the continuous optimum falls like 1 / normals: 0.25 J at 101 normals here, so about
     0.025 J at 1000, the slack allowed below the dense energy."""
     P = load_problem(EX / "fig8b_hexagon.toml")
-    n = hit_state.solve(P, hit_time=0.3)
+    n = solve(P, "nlp", hit_time=0.3)
     dense = discretised_plan(P.with_settings(vertex_normals=1000), hit_time=0.3)
     assert n.ok and dense.ok
     assert dense.energy - 0.025 <= n.energy <= dense.energy + ENERGY_TIE
@@ -63,7 +63,7 @@ def test_polygon_against_dense_normal_fans():
                                   lambda: load_problem(EX / "fig7_polygon.toml")])
 def test_free_time_beats_the_scans(make):
     P = make()
-    f = free_time.solve(P)
+    f = solve(P, "nlp-free-time")
     earliest = discretised_plan(P)
     best = discretised_plan(P, policy="min-energy")
     assert f.ok and earliest.ok and best.ok
@@ -78,7 +78,7 @@ def test_random_problems_nlp_wherever_discretised():
         d = discretised_plan(P)
         if not d.ok:
             continue
-        n = hit_state.solve(P, hit_time=d.t_hit)
+        n = solve(P, "nlp", hit_time=d.t_hit)
         assert n.ok, n.reason
         assert n.energy <= d.energy + ENERGY_TIE
         sim = resimulate(P, n.t_hit, n.theta, n.theta_dot)
@@ -87,9 +87,9 @@ def test_random_problems_nlp_wherever_discretised():
 
 def test_warm_start_from_a_neighbouring_solution():
     P = default_problem()
-    first = hit_state.solve(P, hit_time=0.39)
-    cold = hit_state.solve(P, hit_time=0.392)
-    warm = hit_state.solve(P, hit_time=0.392, warm=first.solver_state)
+    first = solve(P, "nlp", hit_time=0.39)
+    cold = solve(P, "nlp", hit_time=0.392)
+    warm = solve(P, "nlp", hit_time=0.392, warm=first.solver_state)
     assert warm.ok and cold.ok
     assert warm.energy == pytest.approx(cold.energy, abs=1e-7)
     assert warm.iterations < cold.iterations
@@ -97,32 +97,32 @@ def test_warm_start_from_a_neighbouring_solution():
 
 def test_solvers_are_built_once_per_structure():
     P = default_problem()
-    hit_state.solve(P, hit_time=0.39)
+    solve(P, "nlp", hit_time=0.39)
     before = _nlp.build.cache_info()
     for t in (0.385, 0.39, 0.395):
-        hit_state.solve(P, hit_time=t)
+        solve(P, "nlp", hit_time=t)
     after = _nlp.build.cache_info()
     assert after.misses == before.misses and after.hits > before.hits
 
 
 def test_unreachable_target_is_a_status():
     P = default_problem().with_task(target=(40.0, 0.1))
-    for r in (hit_state.solve(P, hit_time=0.39), hit_state.solve(P), free_time.solve(P)):
+    for r in (solve(P, "nlp", hit_time=0.39), solve(P, "nlp"), solve(P, "nlp-free-time")):
         assert not r.ok and r.status is not Status.CHECK_FAILED and r.reason
 
 
 def test_object_never_in_reach_is_a_status():
     P = default_problem().with_flight(replace(default_problem().flight, position=(5.0, 3.0), velocity=(1.0, 0.0)))
-    assert hit_state.solve(P).status is Status.OUT_OF_REACH
-    assert free_time.solve(P).status is Status.OUT_OF_REACH
-    assert hit_state.solve(P, hit_time=0.4).status is Status.OUT_OF_REACH
+    assert solve(P, "nlp").status is Status.OUT_OF_REACH
+    assert solve(P, "nlp-free-time").status is Status.OUT_OF_REACH
+    assert solve(P, "nlp", hit_time=0.4).status is Status.OUT_OF_REACH
 
 
 def test_solver_failure_is_a_plan_with_the_solver_status(monkeypatch):
     monkeypatch.setitem(_nlp.IPOPT_OPTIONS, "ipopt", {**_nlp.IPOPT_OPTIONS["ipopt"], "max_iter": 1})
     _nlp.build.cache_clear()
     try:
-        r = hit_state.solve(default_problem(), hit_time=0.39)
+        r = solve(default_problem(), "nlp", hit_time=0.39)
     finally:
         _nlp.build.cache_clear()
     assert r.status is Status.SOLVER_FAILED
@@ -131,14 +131,15 @@ def test_solver_failure_is_a_plan_with_the_solver_status(monkeypatch):
 
 def test_a_plan_that_breaks_a_constraint_is_reported_failed():
     P = default_problem()
-    r = hit_state.solve(P, hit_time=0.39)
-    r.theta_dot = (r.theta_dot[0] * 1.05, r.theta_dot[1])   # faster than the solution allows
-    verify_plan(P, r)
-    assert r.status is Status.CHECK_FAILED and r.violations
+    r = solve(P, "nlp", hit_time=0.39)
+    faster = replace(r, theta_dot=(r.theta_dot[0] * 1.05, r.theta_dot[1]))   # faster than the solution allows
+    checked = verify_plan(P, faster)
+    assert checked.status is Status.CHECK_FAILED and checked.violations
+    assert r.ok and faster.ok   # verification returns a new plan; the ones it was given are unchanged
 
 
 def test_start_strategies_agree_on_the_default_problem():
     P = default_problem()
-    E = {s: hit_state.solve(P, hit_time=0.39, starts=s).energy for s in ("best", "branches", "all")}
+    E = {s: solve(P, "nlp", hit_time=0.39, starts=s).energy for s in ("best", "branches", "all")}
     assert E["branches"] <= E["best"] + ENERGY_TIE
     assert E["all"] <= E["branches"] + ENERGY_TIE

@@ -17,7 +17,7 @@ from bat_opt import default_problem
 from bat_opt.planners import discretised
 from bat_opt.plan import Status
 from bat_opt.plotting import _REGION_COLUMNS, _pose_runs, _region_grid, plot_region
-from formulations import hit_state
+from bat_opt import solve
 
 T_HIT = 0.39  # Sec. IV, Fig. 6
 POINTS = 400
@@ -31,7 +31,7 @@ def problem():
 @pytest.fixture(scope="module")
 def plans(problem):
     d = discretised.plan(problem, hit_time=T_HIT)
-    n = hit_state.solve(problem, hit_time=T_HIT)
+    n = solve(problem, "nlp", hit_time=T_HIT)
     assert d.ok and n.ok
     return d, n
 

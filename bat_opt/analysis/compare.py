@@ -16,13 +16,15 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from bat_opt.planners import discretised
 from bat_opt.model.constants import TARGET_TOL
-from bat_opt.planners import get_planner
+from bat_opt.plan import json_value
+from bat_opt.planners import get_planner, make_options
 
 #: energies closer than this count as equal [J] (the acceptance bound of the NLP issue)
 ENERGY_TIE = 1e-6
-PLANNER_CHOICES = ("discretised", "nlp", "nlp-free-time", "discretised-min-energy")
+#: how a comparison names its reference planner
+REFERENCE_LABELS = {"discretised": "discretised, earliest hit time",
+                    "discretised-min-energy": "discretised, min-energy over the scan"}
 
 
 @dataclass
@@ -51,41 +53,35 @@ def run(problems, planners=("discretised", "nlp"), starts: str = "branches", pro
     from tqdm import tqdm
 
     rows, plans = [], {}
-    if any(p.startswith("nlp") for p in planners):
-        from formulations import prepare
-
-        for P in problems:  # solvers are built once per structure, before anything is timed
-            prepare(P)
+    reference = get_planner("discretised")
+    others = [get_planner(p) for p in planners if p != "discretised"]
+    for P in problems:  # solvers are built once per structure, before anything is timed
+        for planner in others:
+            planner.prepare(P)
     bar = tqdm(problems, desc="compare", unit="problem", disable=None if progress else True, leave=False)
     for P in bar:
         name = P.name or "problem"
-        disc = discretised.plan(P)
+        disc = reference.solve(P)
         fixed = math.nan
         if disc.ok:
             t0 = time.perf_counter()
-            discretised.plan(P, hit_time=disc.t_hit)
+            reference.solve(P, reference.Options(hit_time=disc.t_hit))
             fixed = time.perf_counter() - t0
         plans[(name, "discretised")] = disc
         if "discretised" in planners:
             rows.append(_row(name, "discretised", disc, fixed))
-        for planner in planners:
-            if planner == "discretised":
-                continue
-            if planner == "nlp" and not disc.ok:
-                # hit_state needs the hit time the scan chooses; there is none to solve at
-                rows.append(Row(name, planner, disc.status.value, math.nan, math.nan, math.nan, math.nan,
-                                reason="not run: the discretised scan chose no hit time"))
-                continue
-            if planner == "nlp":
-                plan = get_planner("nlp")(P, hit_time=disc.t_hit, starts=starts)
-            elif planner == "nlp-free-time":
-                plan = get_planner("nlp-free-time")(P, starts=starts)
-            elif planner == "discretised-min-energy":
-                plan = discretised.plan(P, policy="min-energy")
-            else:
-                raise ValueError(f"planner {planner!r}: expected one of {', '.join(PLANNER_CHOICES)}")
-            plans[(name, planner)] = plan
-            rows.append(_row(name, planner, plan))
+        for planner in others:
+            opts = {"starts": starts} if "starts" in planner.Options.__dataclass_fields__ else {}
+            if planner.fixed_time:
+                if not disc.ok:
+                    # it needs the hit time the scan chooses; there is none to solve at
+                    rows.append(Row(name, planner.name, disc.status.value, math.nan, math.nan, math.nan, math.nan,
+                                    reason="not run: the discretised scan chose no hit time"))
+                    continue
+                opts["hit_time"] = disc.t_hit
+            plan = planner.solve(P, make_options(planner, **opts))
+            plans[(name, planner.name)] = plan
+            rows.append(_row(name, planner.name, plan))
     return rows, plans
 
 
@@ -114,7 +110,6 @@ def summarize(rows, planners) -> dict:
         if planner == "discretised":
             out["planners"][planner]["fixed_hit_time_ms"] = {
                 k: (v * 1e3 if k != "n" else v) for k, v in _stats([r.time_fixed_s for r in rs.values()]).items()}
-    disc = by.get("discretised", {})
 
     def versus(planner, ref_rows, label):
         rs = by.get(planner, {})
@@ -134,18 +129,20 @@ def summarize(rows, planners) -> dict:
         }
 
     cmp = {}
-    if "nlp" in by and disc:
-        cmp["nlp vs discretised"] = versus("nlp", disc, "discretised (same hit time)")
-        dt = _stats([r.time_fixed_s for r in disc.values()]).get("median")
-        nt = _stats([r.solve_time_s for r in by["nlp"].values() if r.status == "ok"]).get("median")
-        if dt and nt:
-            cmp["nlp vs discretised"]["time_ratio_median"] = nt / dt
-    if "nlp-free-time" in by:
-        if disc:
-            cmp["nlp-free-time vs discretised"] = versus("nlp-free-time", disc, "discretised, earliest hit time")
-        if "discretised-min-energy" in by:
-            cmp["nlp-free-time vs discretised-min-energy"] = versus(
-                "nlp-free-time", by["discretised-min-energy"], "discretised, min-energy over the scan")
+    for planner in planners:
+        p = get_planner(planner)
+        for ref in p.compares_with:
+            if ref not in by or planner not in by:
+                continue
+            key = f"{planner} vs {ref}"
+            if p.fixed_time:
+                cmp[key] = versus(planner, by[ref], f"{ref} (same hit time)")
+                dt = _stats([r.time_fixed_s for r in by[ref].values()]).get("median")
+                nt = _stats([r.solve_time_s for r in by[planner].values() if r.status == "ok"]).get("median")
+                if cmp[key] and dt and nt:
+                    cmp[key]["time_ratio_median"] = nt / dt
+            else:
+                cmp[key] = versus(planner, by[ref], REFERENCE_LABELS.get(ref, ref))
     out["comparisons"] = {k: v for k, v in cmp.items() if v}
     return out
 
@@ -174,5 +171,4 @@ def format_summary(summary: dict) -> str:
 
 
 def rows_as_dicts(rows):
-    f = lambda v: None if isinstance(v, float) and not math.isfinite(v) else v
-    return [{k: f(v) for k, v in asdict(r).items()} for r in rows]
+    return [json_value(asdict(r)) for r in rows]

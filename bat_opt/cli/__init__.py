@@ -16,7 +16,9 @@ from pathlib import Path
 import numpy as np
 
 from bat_opt import __version__
-from bat_opt.planners import PLANNERS
+from bat_opt.planners import PlannerError, get_planner, make_options, planner_names
+from bat_opt.trajectory import GENERATORS
+from bat_opt.trajectory.export import FORMATS
 from bat_opt.problem import POLICIES, SWING_MODELS, ProblemError, default_problem, load_problem
 from bat_opt.model.arm import ENERGY_MODELS
 from bat_opt.model.impact import IMPACT_MODELS
@@ -40,6 +42,18 @@ def _problem_arg(p):
                    help="problem file (TOML); default: the built-in Figs. 5-6 ellipse throw")
 
 
+def _planner_name(value: str) -> str:
+    """argparse type of --planner: a registered planner's name."""
+    if value not in planner_names():
+        raise argparse.ArgumentTypeError(f"unknown planner {value!r}; choose from {', '.join(planner_names())}")
+    return value
+
+
+def _planner_arg(p):
+    p.add_argument("--planner", default="discretised", metavar="NAME", type=_planner_name,
+                   help="planner: " + ", ".join(planner_names()) + " (default: discretised)")
+
+
 def _model_args(p):
     p.add_argument("--samples", type=int, metavar="N", help="contact samples per hit time")
     p.add_argument("--vertex-normals", type=int, metavar="N", help="polygon: normals per vertex")
@@ -58,7 +72,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("solve", help="plan one hit and re-simulate it")
     _problem_arg(s)
-    s.add_argument("--planner", default="discretised", choices=sorted(PLANNERS))
+    _planner_arg(s)
     s.add_argument("--hit-time", type=float, metavar="T", help="plan for this hit time [s] (default: scan)")
     s.add_argument("--policy", choices=POLICIES, help="scan policy (default: the problem's, 'earliest')")
     _model_args(s)
@@ -78,19 +92,19 @@ def build_parser() -> argparse.ArgumentParser:
     c.add_argument("--random", type=int, default=0, metavar="N", help="add N seeded random throws through reach")
     c.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random throws")
     c.add_argument("--planners", default="discretised,nlp", metavar="LIST",
-                   help="comma-separated: discretised, nlp, nlp-free-time, discretised-min-energy")
-    c.add_argument("--starts", default="branches", choices=("best", "branches", "all"),
-                   help="NLP multi-start strategy")
+                   help="comma-separated: " + ", ".join(planner_names()))
+    c.add_argument("--starts", default="branches",
+                   help="multi-start strategy of the planners that take one (the NLPs: best, branches, all)")
     c.add_argument("--json", action="store_true", help="print one JSON object (rows and summary)")
     c.add_argument("--csv", metavar="FILE", help="write one row per problem and planner")
     c.add_argument("--plot", metavar="FILE", help="draw Fig. 6a for the first problem: feasible region and optima")
     e = sub.add_parser("export", help="turn a plan into WAM joint commands (rest, swing, hit, follow-through)")
     _problem_arg(e)
-    e.add_argument("--planner", default="discretised", choices=sorted(PLANNERS))
+    _planner_arg(e)
     e.add_argument("--hit-time", type=float, metavar="T", help="plan for this hit time [s] (default: scan)")
-    e.add_argument("--generator", default="ruckig", choices=("ruckig", "paper", "toppra"),
+    e.add_argument("--generator", default="ruckig", choices=tuple(GENERATORS),
                    help="swing generator (default ruckig: jerk-limited)")
-    e.add_argument("--format", choices=("csv", "json", "npz"), help="default: from --out's extension, else csv")
+    e.add_argument("--format", choices=FORMATS, help="default: from --out's extension, else csv")
     e.add_argument("--rate", type=float, metavar="HZ", help="control rate (default: [wam] rate, 500 Hz)")
     e.add_argument("--out", metavar="FILE", help="output file (default: standard output; npz needs a file)")
     e.add_argument("--plot", metavar="FILE", help="draw positions, velocities, accelerations and torques")
@@ -100,7 +114,7 @@ def build_parser() -> argparse.ArgumentParser:
     _problem_arg(m)
     m.add_argument("--throws", type=int, default=100, metavar="N", help="hand throws around the problem's throw")
     m.add_argument("--seed", type=int, default=0, metavar="S")
-    m.add_argument("--planner", default="discretised", choices=("discretised", "nlp"))
+    _planner_arg(m)
     m.add_argument("--mode", default="both", choices=("plan-once", "replan", "both"))
     m.add_argument("--jobs", type=int, default=1, metavar="J", help="processes")
     m.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
@@ -227,7 +241,7 @@ def cmd_poses(args) -> int:
     problem = _load(args)
     _as_flag(lambda: problem.with_task(hit_time=args.time), "task", {"hit_time": args.time}, {"hit_time": "--time"})  # > tau_p
     _check_plot_path(args.plot)
-    from bat_opt.planners.discretised import evaluate
+    from bat_opt.candidates import evaluate
 
     st = evaluate(problem, [args.time], branches=("standard", "mirrored"), velocities=False)
     x, y, vx, vy, phi, w = (float(v) for v in problem.flight.at(args.time))
@@ -262,7 +276,7 @@ def cmd_poses(args) -> int:
             if step > 1:
                 print(f"  (every {step}th of {len(poses)} shown; --json lists all)")
     if args.plot:
-        from bat_opt.planners.discretised import scan_times
+        from bat_opt.candidates import scan_times
         from bat_opt.plotting import plot_poses
 
         if args.plot_times:
@@ -282,10 +296,14 @@ def cmd_compare(args) -> int:
     from bat_opt.analysis.random_problems import random_problems
 
     planners = [p.strip() for p in args.planners.split(",") if p.strip()]
-    bad = [p for p in planners if p not in compare.PLANNER_CHOICES]
+    bad = [p for p in planners if p not in planner_names()]
     if bad or not planners:
         raise UsageError(f"--planners {args.planners}: unknown {', '.join(bad) or 'empty list'}; "
-                         f"choose from {', '.join(compare.PLANNER_CHOICES)}")
+                         f"choose from {', '.join(planner_names())}")
+    for name in planners:  # the options are the planners' to validate
+        p = get_planner(name)
+        if "starts" in p.Options.__dataclass_fields__:
+            make_options(p, starts=args.starts)
     if args.random < 0:
         raise UsageError(f"--random {args.random}: must be >= 0")
     if args.json and args.csv:
@@ -402,6 +420,10 @@ def cmd_simulate(args) -> int:
         raise UsageError(f"--jobs {args.jobs}: must be in [1, 64]")
     if not 0.0 <= args.drop < 1.0:
         raise UsageError(f"--drop {args.drop}: must be in [0, 1)")
+    closed_loop_planners = [n for n in planner_names() if get_planner(n).incremental_scan]
+    if args.planner not in closed_loop_planners:
+        raise UsageError(f"--planner {args.planner}: the closed loop plans with one of "
+                         f"{', '.join(closed_loop_planners)} (a planner that can spread its scan over camera frames)")
     _check_plot_path(args.plot)
     problem = load_problem(args.problem) if args.problem else default_problem()
     if problem.task.hit_time is not None:
@@ -441,7 +463,7 @@ def main(argv=None) -> int:
     try:
         return {"solve": cmd_solve, "poses": cmd_poses, "compare": cmd_compare, "export": cmd_export,
                 "simulate": cmd_simulate}[args.command](args)
-    except (ProblemError, UsageError) as e:
+    except (ProblemError, PlannerError, UsageError) as e:
         print(f"bat-opt: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # output piped into `head`: not an error of ours

@@ -1,33 +1,11 @@
-"""The registry of planners by name: every planner maps (problem, **options) to a Plan."""
+"""Planners: the :class:`Planner` protocol, the registry, and the paper's discretised planner.
 
-from __future__ import annotations
+``get_planner(name)`` returns a registered planner; ``planner_names()`` lists every name,
+including installed plugins (the NLP formulations), without importing them.
+"""
 
-from bat_opt.planners import discretised
+from bat_opt.planners.base import (Planner, PlannerError, get_planner, make_options, planner_names,
+                                   register)
+from bat_opt.planners import discretised  # noqa: F401  (registers "discretised", "discretised-min-energy")
 
-
-def _discretised(problem, hit_time=None, policy=None, max_hit_times=None, scan_from=0.0, **_):
-    return discretised.plan(problem, hit_time=hit_time, policy=policy, max_hit_times=max_hit_times,
-                            scan_from=scan_from)
-
-
-def _nlp(problem, hit_time=None, **options):
-    from formulations import hit_state
-
-    return hit_state.solve(problem, hit_time=hit_time, **options)
-
-
-def _nlp_free_time(problem, **options):
-    from formulations import free_time
-
-    options.pop("hit_time", None)
-    return free_time.solve(problem, **options)
-
-
-PLANNERS = {"discretised": _discretised, "nlp": _nlp, "nlp-free-time": _nlp_free_time}
-
-
-def get_planner(name: str):
-    try:
-        return PLANNERS[name]
-    except KeyError:
-        raise ValueError(f"planner {name!r}: expected one of {', '.join(PLANNERS)}") from None
+__all__ = ["Planner", "PlannerError", "get_planner", "make_options", "planner_names", "register"]

@@ -475,7 +475,7 @@ def _region_grid(problem, st, run, hit_time, theta1_dot_points):
     w1 = arm.omega[0]
     y = np.linspace(-w1, w1, int(theta1_dot_points))
     terms = _region_terms(P, (x - q0[0])[None, :], (th2 - q0[1])[None, :], lam1[None, :], lam2[None, :],
-                          y[:, None], hit_time - P.task.planning_latency)
+                          y[:, None], P.swing_budget(hit_time))
     terms.update(theta1=x, theta1_dot=y, theta2=th2, lam1=lam1, lam2=lam2, is_pose=np.isin(x, th1))
     return terms
 
@@ -555,7 +555,7 @@ def plot_region(problem, hit_time: float, plans=(), samples: int | None = None,
     arm = P.arm
     w1, w2 = arm.omega
     hit_time = float(hit_time)
-    budget = hit_time - P.task.planning_latency
+    budget = P.swing_budget(hit_time)
     st = evaluate(P, [hit_time])
     feasible = st.feasible
     have_states = bool(np.any(feasible))

@@ -31,7 +31,7 @@ from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
 from bat_opt.model.flight import reach_window
 from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF
 from bat_opt.plan import Plan, Status
-from bat_opt.planners import get_planner
+from bat_opt.planners import PlannerError, get_planner, make_options
 from bat_opt.problem import Problem
 
 MODES = ("plan-once", "replan")
@@ -191,7 +191,10 @@ class _Planner:
 
     def __init__(self, problem: Problem, settings: LoopSettings, k: float):
         self.P, self.S, self.k = problem, settings, k
-        self.fn = get_planner(settings.planner)
+        self.planner = get_planner(settings.planner)
+        if not self.planner.incremental_scan:
+            raise PlannerError(f"planner {settings.planner!r} cannot plan in the closed loop: it cannot spread its "
+                               f"scan over camera frames (max_hit_times, scan_from)")
         self.warm = None
         self.offset = np.zeros(2)   # virtual target - target [m]
         self.A = np.eye(2)          # Broyden's estimate of d(miss)/d(offset)
@@ -253,9 +256,8 @@ class _Planner:
             opts = {"hit_time": t_fixed}
             if t_fixed is None:
                 opts.update(max_hit_times=self.S.hit_times_per_frame, scan_from=self.scan_abs - frame_time)
-            if self.S.planner == "nlp" and t_fixed is not None and self.warm is not None:
-                opts["warm"] = self.warm
-            plan = self.fn(Q, **opts)
+            warm = self.warm if self.planner.warm_start and t_fixed is not None else None
+            plan = self.planner.solve(Q, make_options(self.planner, **opts), warm=warm)
             if not plan.ok:
                 failed = plan
                 if t_fixed is None:
@@ -269,7 +271,7 @@ class _Planner:
                     self.t_abs, self.last = None, None   # rescan with the corrected target
                     continue
                 break
-            if self.S.planner == "nlp":
+            if self.planner.warm_start:
                 self.warm = plan.solver_state
             if hit_time is None:
                 self.t_abs = frame_time + plan.t_hit

@@ -16,23 +16,12 @@ from pathlib import Path
 
 import numpy as np
 
+from bat_opt.plan import json_value
 from bat_opt.trajectory.commands import Commands
 from bat_opt.trajectory.wam import JOINT_NAMES, joint_map, rates_to_wam, to_wam
 
 FORMATS = ("csv", "json", "npz")
 HEADER = ["t"] + [f"q{i}" for i in range(1, 5)] + [f"dq{i}" for i in range(1, 5)] + [f"ddq{i}" for i in range(1, 5)]
-
-
-def _finite(v):
-    if isinstance(v, float) and not math.isfinite(v):
-        return None
-    if isinstance(v, (np.floating, np.integer)):
-        return _finite(v.item())
-    if isinstance(v, (list, tuple)):
-        return [_finite(x) for x in v]
-    if isinstance(v, dict):
-        return {k: _finite(x) for k, x in v.items()}
-    return v
 
 
 def wam_arrays(problem, cmd: Commands):
@@ -45,7 +34,7 @@ def wam_arrays(problem, cmd: Commands):
 
 def meta(problem, plan, cmd: Commands) -> dict:
     w, arm = problem.wam, problem.arm
-    return _finite({
+    return json_value({
         "hit_time": cmd.t_hit,
         "hit_index": cmd.hit_index,
         "t0_planning_time": cmd.t0,
