@@ -10,7 +10,6 @@ from __future__ import annotations
 import math
 import tomllib
 
-import numpy as np
 from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path

@@ -32,7 +32,7 @@ that file was being edited by others; they are candidates to move there.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
