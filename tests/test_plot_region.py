@@ -16,7 +16,8 @@ from matplotlib.text import Text
 from bat_opt import default_problem
 from bat_opt.planners import discretised
 from bat_opt.plan import Status
-from bat_opt.plotting import _REGION_COLUMNS, _pose_runs, _region_grid, plot_region
+from bat_opt.plotting import plot_region
+from bat_opt.plotting.region import _REGION_COLUMNS, _pose_runs, _region_grid
 from bat_opt import solve
 
 T_HIT = 0.39  # Sec. IV, Fig. 6
