@@ -15,5 +15,6 @@ from bat_opt.model.shapes.base import SHAPES, Shape, ShapeError, register, shape
 # the shapes: each registers itself on import
 from bat_opt.model.shapes.ellipse import Circle, Ellipse
 from bat_opt.model.shapes.polygon import Polygon
+from bat_opt.model.shapes.capsule import Capsule
 
-__all__ = ["Shape", "ShapeError", "SHAPES", "register", "shape_class", "Ellipse", "Circle", "Polygon"]
+__all__ = ["Shape", "ShapeError", "SHAPES", "register", "shape_class", "Ellipse", "Circle", "Polygon", "Capsule"]
