@@ -62,7 +62,7 @@ class Model:
 
 @dataclass(frozen=True)
 class PlannerSettings:
-    #: contact samples on the n_x > 0 half of a smooth boundary. examples/03_sampling_tradeoff.py
+    #: contact samples on the n_x > 0 half of a smooth boundary. benchmarks/sampling_tradeoff.py
     #: measures energy ~ 49 J / N above the dense optimum and ~0.94 ms per hit time at 400, 1.1 ms
     #: at 800: 400 is the largest count inside the 1 ms per hit time budget (README, "Speed")
     samples: int = 400

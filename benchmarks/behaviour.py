@@ -89,9 +89,12 @@ def _diff(a, b, path: str, atol: float, out: list[str]) -> None:
 
 
 def check(directory: Path, atol: float) -> int:
+    """Replay every recorded run (its stored arguments) and compare."""
     with_diffs = 0
-    for name, args in _runs().items():
-        reference = json.loads((directory / f"{name}.json").read_text())
+    recorded = sorted(directory.glob("*.json"))
+    for path in recorded:
+        name, reference = path.stem, json.loads(path.read_text())
+        args = reference["args"]
         proc = subprocess.run([*_bat_opt(), *args], cwd=ROOT, capture_output=True, text=True)
         output = json.loads(proc.stdout) if proc.stdout.strip() else None
         diffs: list[str] = []
@@ -102,7 +105,7 @@ def check(directory: Path, atol: float) -> int:
         for line in diffs[:10]:
             print(f"    {line}")
         with_diffs += bool(diffs)
-    print(f"{with_diffs} of {len(_runs())} runs differ")
+    print(f"{with_diffs} of {len(recorded)} runs differ")
     return 1 if with_diffs else 0
 
 

@@ -16,7 +16,7 @@ from formulations import _nlp
 EX = Path(__file__).resolve().parents[1] / "examples"
 ENERGY_TIE = 1e-6   # J: the NLP may never lose to the discretised planner by more
 #: a dense discretisation lies above the continuous optimum by about 49 J / samples
-#: (examples/03_sampling_tradeoff.py); with 20000 samples, 2.5e-3 J -- twice that is allowed
+#: (benchmarks/sampling_tradeoff.py); with 20000 samples, 2.5e-3 J -- twice that is allowed
 DENSE = 20000
 DENSE_GAP = 2 * 49.0 / DENSE
 

@@ -1,4 +1,4 @@
-"""07 -- Algorithm 1 in a closed loop: camera, Kalman filter, planning while the ball flies.
+"""03 -- Algorithm 1 in a closed loop: camera, Kalman filter, planning while the ball flies.
 
 Forty hand throws of the ping-pong ball (examples/fig8a_pingpong.toml) are simulated with air drag,
 a noisy 150 fps camera and the arm's actuation errors (bat_opt.world), estimated by the EKF
@@ -7,7 +7,7 @@ paper) and replan (re-plan the hit state every frame until the swing can no long
 summary is counted in the categories of the paper's Table II; `bat-opt simulate` runs the same at
 scale (see the README for 500 throws per object, planner and mode).
 
-Run: MPLBACKEND=Agg python examples/07_closed_loop.py [N_THROWS]
+Run: MPLBACKEND=Agg python examples/03_closed_loop.py [N_THROWS]
 """
 
 import sys

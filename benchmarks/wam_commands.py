@@ -1,4 +1,4 @@
-"""06 -- Can the WAM execute the plans? Ruckig / paper / TOPP-RA swings, torques, bat-tip speed.
+"""Can the WAM execute the plans? Ruckig / paper / TOPP-RA swings, torques, bat-tip speed.
 
 For the paper's examples and 100 seeded random problems (bat_opt.random_problems, seed 0), plan
 with the discretised planner and the hit_state NLP, under the printed (29) ("paper" swing
@@ -11,7 +11,7 @@ joint commands (bat_opt.trajectory.commands.build_commands) and report:
 - the peak bat-tip speed (the WAM's safety module faults at 1.0 m/s by default),
 - the time to generate and check one swing plus its follow-through (median over repeats).
 
-Run: MPLBACKEND=Agg python examples/06_wam_commands.py [N_RANDOM]
+Run: MPLBACKEND=Agg python benchmarks/wam_commands.py [N_RANDOM]
 """
 
 import sys
@@ -28,7 +28,7 @@ from bat_opt.analysis.random_problems import random_problems
 from bat_opt import get_planner, solve
 
 N = int(sys.argv[1]) if len(sys.argv) > 1 else 100
-EX = Path(__file__).resolve().parent
+EX = Path(__file__).resolve().parents[1] / "examples"
 base = [default_problem()] + [load_problem(EX / f"{n}.toml") for n in ("fig7_polygon", "fig8a_pingpong", "fig8b_hexagon")]
 problems = base + random_problems(N, seed=0)
 for P in problems:

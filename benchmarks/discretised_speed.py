@@ -1,6 +1,6 @@
-"""04 -- Benchmark: how long the discretised planner takes per hit time and per scan.
+"""Benchmark: how long the discretised planner takes per hit time and per scan.
 
-Run:  MPLBACKEND=Agg python examples/04_benchmark.py
+Run:  MPLBACKEND=Agg python benchmarks/discretised_speed.py
 
 For the default problem and each example file this times, with the problem's own settings
 (400 contact samples on smooth shapes, 11 normals per polygon vertex):
@@ -24,7 +24,7 @@ import numpy as np
 import bat_opt
 from bat_opt.planners import discretised
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1] / "examples"
 RUNS = 60
 #: the paper's hit time for each example (Figs. 6, 7, 8a, 8b)
 PAPER_HIT_TIME = {"default": 0.39, "fig5_6_ellipse": 0.39, "fig7_polygon": 0.45, "fig8a_pingpong": 0.45,

@@ -1,4 +1,4 @@
-"""05 -- What the NLP's multi-start strategies cost and find, and what warm starting buys.
+"""What the NLP's multi-start strategies cost and find, and what warm starting buys.
 
 Part 1: on seeded random problems (bat_opt.random_problems) where the discretised planner finds a
 hit, the hit_state NLP solves at that hit time from the three start strategies of
@@ -9,7 +9,7 @@ Part 2: the closed-loop situation: the hit time moves by one camera frame (1/150
 solved at the new time cold (discretised evaluation + multi-start) and warm (from the previous
 frame's primal-dual solution, no discretised evaluation).
 
-Run: MPLBACKEND=Agg python examples/05_nlp_starts_and_warm.py [N_PROBLEMS]
+Run: MPLBACKEND=Agg python benchmarks/nlp_starts_and_warm.py [N_PROBLEMS]
 """
 
 import sys

@@ -1,6 +1,6 @@
-"""03 -- How many contact samples? Accuracy against speed of the discretised planner.
+"""How many contact samples? Accuracy against speed of the discretised planner.
 
-Run:  MPLBACKEND=Agg python examples/03_sampling_tradeoff.py
+Run:  MPLBACKEND=Agg python benchmarks/sampling_tradeoff.py
 
 The planner samples the half of a smooth boundary whose normal has n_x > 0 at
 PlannerSettings.samples points (Sec. III-E: "discretize the subdomain of the object's boundary").
@@ -25,7 +25,7 @@ import numpy as np
 import bat_opt
 from bat_opt.planners import discretised
 
-HERE = Path(__file__).resolve().parent
+HERE = Path(__file__).resolve().parents[1] / "examples"
 SAMPLES = (25, 50, 100, 200, 400, 800, 1600, 3200)
 REFERENCE = 20000
 NORMALS = (3, 5, 11, 21, 51, 101, 201, 401)
