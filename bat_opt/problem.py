@@ -70,7 +70,7 @@ class PlannerSettings:
     time_step: float = 0.005      #: hit-time increment of the scan (Algorithm 1, line 18) [s]
     policy: str = "earliest"      #: "earliest" (Algorithm 1) | "min-energy" over the scan
     min_feasible: int = 1         #: "P reasonably large": feasible states needed at a hit time
-    #: keep only hits after which the arm can brake to rest (jerk-limited, bat_opt.commands
+    #: keep only hits after which the arm can brake to rest (jerk-limited, bat_opt.model.braking
     #: .braking_distance) without leaving Theta: the follow-through constraint
     brake: bool = False
 

@@ -37,7 +37,7 @@ class Resimulation:
 
 
 def _effective_nWn(arm, th1, th2, a, nx, ny, m_o, sigma_o, rx, ry, model):
-    """n^T W n built from matrices, independently of bat_opt.impact.nWn_arm and arm.mass_matrix.
+    """n^T W n built from matrices, independently of bat_opt.model.impact.nWn_arm and arm.mass_matrix.
 
     rigid: W = I/m_o + r_perp r_perp^T / sigma_o + J M^-1 J^T, with M assembled from the bodies
     (link 1 about J1; link 2 and the bat about their centres, sigma - m d^2) and J the

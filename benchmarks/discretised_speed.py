@@ -10,7 +10,7 @@ For the default problem and each example file this times, with the problem's own
   * a full scan with policy "min-energy" (every hit time in reach, in one batch).
 Each is run once to warm up and then RUNS times; the table gives the median, the 95th
 percentile and the interquartile range of the wall time (time.perf_counter around
-bat_opt.discretised.plan, which includes re-simulating and checking the plan). It prints a
+bat_opt.planners.discretised.plan, which includes re-simulating and checking the plan). It prints a
 markdown table for the README.
 """
 
@@ -45,7 +45,7 @@ def bench(fn, runs=RUNS):
 def main():
     problems = [("default", bat_opt.default_problem())]
     problems += [(p.stem, bat_opt.load_problem(p)) for p in sorted(HERE.glob("fig*.toml"))]
-    print(f"Wall time of bat_opt.discretised.plan, {RUNS} runs after one warm-up run, on {platform.machine()} "
+    print(f"Wall time of bat_opt.planners.discretised.plan, {RUNS} runs after one warm-up run, on {platform.machine()} "
           f"({os.cpu_count()} CPUs), Python {platform.python_version()}, numpy {np.__version__}.\n")
     header = "| problem | what | result | hit times evaluated | median [ms] | p95 [ms] | IQR [ms] |"
     print(header)

@@ -1,6 +1,6 @@
 """What the NLP's multi-start strategies cost and find, and what warm starting buys.
 
-Part 1: on seeded random problems (bat_opt.random_problems) where the discretised planner finds a
+Part 1: on seeded random problems (bat_opt.analysis.random_problems) where the discretised planner finds a
 hit, the hit_state NLP solves at that hit time from the three start strategies of
 formulations._solve ("best": the discretised optimum only; "branches": the best discretised state
 of each arm configuration / root / vertex; "all": every feasible discretised state).

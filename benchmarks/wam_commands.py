@@ -1,6 +1,6 @@
 """Can the WAM execute the plans? Ruckig / paper / TOPP-RA swings, torques, bat-tip speed.
 
-For the paper's examples and 100 seeded random problems (bat_opt.random_problems, seed 0), plan
+For the paper's examples and 100 seeded random problems (bat_opt.analysis.random_problems, seed 0), plan
 with the discretised planner and the hit_state NLP, under the printed (29) ("paper" swing
 model) and under (29) with the jerk ramps ("jerk-limited"), then turn every plan into 500 Hz
 joint commands (bat_opt.trajectory.commands.build_commands) and report:

@@ -126,9 +126,9 @@ def main():
           "  with any tau_p above 0.4 ms; with tau_p = 0 and 20000 samples the planner returns exactly the printed\n"
           "  pose (-0.286, 2.182) and theta1_dot = -0.85 (the Omega_1 limit), in either model. theta2_dot then\n"
           "  follows from v_bn, which depends on the target, and the target of Figs. 5-6 is not printed, so\n"
-          "  -2.868 is not expected. The printed energy -3.602 is reproduced by neither model (PAPER-NOTES.md).")
+          "  -2.868 is not expected. The printed energy -3.602 is reproduced by neither model (docs/model.md, sec. 8).")
     print("- Fig. 7: the printed state re-simulates to a 15 mm miss (the printed V+ itself passes 2 cm\n"
-          "  from the target, PAPER-NOTES.md); the planner's own plans hit it to machine precision. Like\n"
+          "  from the target, docs/model.md, sec. 8); the planner's own plans hit it to machine precision. Like\n"
           "  Fig. 6's, the printed state sits on the edge of (31) with tau_p = 0 (0.0656 <= 0.0657) and\n"
           "  breaks it with tau_p = 0.005: the paper's simulations seem to have used no latency. Its\n"
           "  contact was chosen by hand, so it is not the minimum-energy state.")

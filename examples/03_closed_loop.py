@@ -1,8 +1,8 @@
 """03 -- Algorithm 1 in a closed loop: camera, Kalman filter, planning while the ball flies.
 
 Forty hand throws of the ping-pong ball (examples/fig8a_pingpong.toml) are simulated with air drag,
-a noisy 150 fps camera and the arm's actuation errors (bat_opt.world), estimated by the EKF
-(bat_opt.estimation) and batted by Algorithm 1 (bat_opt.closed_loop) in both modes: plan-once (the
+a noisy 150 fps camera and the arm's actuation errors (bat_opt.sim.world), estimated by the EKF
+(bat_opt.sim.estimation) and batted by Algorithm 1 (bat_opt.sim.closed_loop) in both modes: plan-once (the
 paper) and replan (re-plan the hit state every frame until the swing can no longer change). The
 summary is counted in the categories of the paper's Table II; `bat-opt simulate` runs the same at
 scale (see the README for 500 throws per object, planner and mode).

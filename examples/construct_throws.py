@@ -13,7 +13,7 @@ does not print, and checks each one:
   target. The object is placed touching the bat at the printed pose, an incoming horizontal
   velocity is chosen, and the one scalar equation "the outgoing flight passes through d" is
   solved for the incoming vertical velocity with scipy.optimize.brentq (rigid impact model,
-  bat_opt.impact). The state is then flown back to t = 0 and checked with
+  bat_opt.model.impact). The state is then flown back to t = 0 and checked with
   bat_opt.verify.resimulate.
 
 It prints the values the TOML files hold (to the digits written there) and the checks.

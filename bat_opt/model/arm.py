@@ -2,12 +2,12 @@
 
 Sec. III-A (eqs. (15)-(21)), III-C (the bat contact point and its velocity, (24)) and III-E
 (energy). Angles are the planar joint angles (theta1 of WAM joint 2, theta2 of WAM joint 4);
-the swing constraints of Sec. III-D use displacements from the start pose (bat_opt.swing).
+the swing constraints of Sec. III-D use displacements from the start pose (bat_opt.model.swing).
 
 theta1 is link 1's angle from the x axis, theta2 link 2's angle relative to link 1 (so l2_hat is
 at theta1 + theta2), as in (15).
 
-Every function takes components (see bat_opt._math) and so runs on numpy batches and on
+Every function takes components (see bat_opt.model.backend) and so runs on numpy batches and on
 CasADi symbols alike.
 """
 
@@ -25,7 +25,7 @@ from bat_opt.model.constants import GRAVITY
 class Arm:
     """Physical parameters of the arm, link 2 and the bat (defaults: Table I).
 
-    Lengths in m, masses in kg, inertias in kg m^2 *about the joint* J_k (PAPER-NOTES.md:
+    Lengths in m, masses in kg, inertias in kg m^2 *about the joint* J_k (docs/model.md, sec. 3:
     Table I's sigma_2 and sigma_b are about J2), ranges in rad, rad/s, rad/s^2.
     """
 
@@ -174,7 +174,7 @@ def mass_matrix(arm: Arm, theta2, model: str = "rigid"):
 
     ``rigid``: the exact two-link matrix with link 2 and the bat lumped about J2.
     ``paper``: the matrix of the printed T_1 + T_2 + T_b, whose link-2 and bat terms use
-    theta2_dot^2 where the absolute rate (theta1_dot + theta2_dot)^2 belongs (PAPER-NOTES.md).
+    theta2_dot^2 where the absolute rate (theta1_dot + theta2_dot)^2 belongs (docs/model.md, sec. 4).
     """
     o = ops(theta2)
     K = arm._h2b * arm.l1 * o.cos(theta2)

@@ -3,8 +3,8 @@
 Nothing else in the package writes a bare tolerance; tests import these names too.
 """
 
-#: Gravitational acceleration [m/s^2]. The paper's ellipse positions of Figs. 5-6 come out to
-#: three decimals with 9.81 and no drag (PAPER-NOTES.md).
+#: Gravitational acceleration [m/s^2], the library's default. The paper's Figs. 5-6 were computed
+#: with 9.8, which their problem file sets (docs/model.md, sec. 1).
 GRAVITY = 9.81
 
 #: A re-simulated plan must bring the object's centre this close to the target [m].

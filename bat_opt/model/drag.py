@@ -225,7 +225,7 @@ class DragFlight:
     """The true flight: at ``state0`` at time ``t0``, then gravity and drag.
 
     ``at(t)`` returns the tuple (x, y, vx, vy, angle, omega) like
-    :meth:`bat_opt.objects.Flight.at`; without drag it is the paper's closed form.
+    :meth:`bat_opt.model.flight.FreeFlight.at`; without drag it is the paper's closed form.
     """
 
     state0: tuple[float, float, float, float, float, float]  #: (x, y, vx, vy, angle, omega) [SI]

@@ -27,7 +27,7 @@ def nWn_arm(arm: Arm, theta1, theta2, a, nx, ny, m_o, sigma_o, r_ox, r_oy, model
 
     ``rigid``: W = I/m_o + r_o_perp r_o_perp^T / sigma_o + J M^-1 J^T (exact, J the contact
     Jacobian, M the rigid mass matrix). ``paper``: the printed W, which treats the joints as
-    decoupled and uses sigma_2-bar + sigma_b-bar (PAPER-NOTES.md).
+    decoupled and uses sigma_2-bar + sigma_b-bar (docs/model.md, secs. 3 and 5).
     """
     obj = 1.0 / m_o + cross(r_ox, r_oy, nx, ny) ** 2 / sigma_o
     g1, g2 = contact_jacobian_n(arm, theta1, theta2, a, nx, ny)

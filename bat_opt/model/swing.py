@@ -2,7 +2,7 @@
 
 Each joint k accelerates at a constant rate for tau_k, then cruises at theta_k_dot until the hit,
 tau after the swing starts. Joint angles here are *displacements from the start pose*,
-dtheta_k = theta_k - theta_k(0) (PAPER-NOTES.md). With r_k = dtheta_k / theta_k_dot, (27) gives
+dtheta_k = theta_k - theta_k(0) (docs/model.md, secs. 2 and 6). With r_k = dtheta_k / theta_k_dot, (27) gives
 tau = r_k + tau_k / 2, and the constraints (26), tau > tau_k, (29) and (30) become (31) on tau1.
 """
 

@@ -40,7 +40,7 @@ def _region_terms(problem, dtheta1, dtheta2, lam1, lam2, theta1_dot, budget):
     """Every constraint on theta1_dot at a pose (Sec. III-D), broadcast over the arguments.
 
     Returns a dict: ``theta2_dot`` from (25); ``lhs``, ``rhs`` of (31) from the planner's own
-    bat_opt.swing.timing_bounds; the terms ``L`` (2, ...) and ``R`` (3, ...) of its max and min;
+    bat_opt.model.swing.timing_bounds; the terms ``L`` (2, ...) and ``R`` (3, ...) of its max and min;
     ``ok`` -- (26), (31), Omega_1 and Omega_2 hold, as the planner tests them -- and ``margin``,
     dimensionless, continuous away from the poles of r_k and >= 0 exactly where ``ok`` is (for
     the filled contour).
@@ -177,7 +177,7 @@ def plot_region(problem, hit_time: float, plans=(), samples: int | None = None,
     (bat_opt.candidates.evaluate), grouped by branch, arm configuration (20) and root of (12)
     into runs along which theta1 varies smoothly. For each pose, theta1_dot is gridded over
     Omega_1 with ``theta1_dot_points`` values and every grid point is tested as the planner
-    tests it: (26), (31) (bat_opt.swing.timing_bounds, with Delta theta_k from the start pose and
+    tests it: (26), (31) (bat_opt.model.swing.timing_bounds, with Delta theta_k from the start pose and
     tau_max - tau_p = hit_time - planning_latency) and |theta2_dot| <= Omega_2, with
     theta2_dot = lam1 + lam2 theta1_dot (25). The feasible set is filled green; between sampled
     poses (marked by ticks along the bottom, dark where a theta1_dot is feasible) the pose data

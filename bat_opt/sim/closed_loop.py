@@ -1,7 +1,7 @@
 """Closed-loop batting in simulation: Algorithm 1 running while the object flies (Sec. IV-V).
 
-Per throw: the true flight has quadratic drag (bat_opt.world); a 150 fps camera measures it with
-noise; an extended Kalman filter (bat_opt.estimation) estimates it; once the estimate has
+Per throw: the true flight has quadratic drag (bat_opt.sim.world); a 150 fps camera measures it with
+noise; an extended Kalman filter (bat_opt.sim.estimation) estimates it; once the estimate has
 converged, every frame plans a hit on the filter's prediction (drag included) with any planner by
 name, and the first plan found is commanded as a Ruckig swing that starts once the planning
 latency tau_p has passed. ``plan-once`` executes that first plan, as the paper did; ``replan``
@@ -52,7 +52,7 @@ class PredictedFlight:
     """The filter's mean flight from a frame on, in time relative to that frame (t = 0): the
     :class:`bat_opt.model.flight.Flight` the planners plan on; defined up to ``horizon``.
 
-    RK4 of the filter's own model (bat_opt.estimation) on a grid of ``step``, cubic Hermite
+    RK4 of the filter's own model (bat_opt.sim.estimation) on a grid of ``step``, cubic Hermite
     interpolation between the nodes (positions with velocities, velocities with accelerations).
     """
 
@@ -126,7 +126,7 @@ class LoopSettings:
     #: plan as if the bat were this much shorter at each end [m]: the minimum-energy contact sits
     #: on an end of the bat (18), where any estimation or actuation error slides it off
     bat_margin: float = 0.02
-    contact: str = "sweep"            #: bat_opt.world.bat_truth's contact model
+    contact: str = "sweep"            #: bat_opt.sim.world.bat_truth's contact model
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -463,7 +463,7 @@ def _one(args):
 
 def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, jobs: int = 1,
              progress: bool = True, keep_frames: bool = False):
-    """Run ``throws`` hand throws drawn around the problem's throw (bat_opt.world
+    """Run ``throws`` hand throws drawn around the problem's throw (bat_opt.sim.world
     .random_hand_throws), reproducibly for ``seed``; in parallel over ``jobs`` processes."""
     from tqdm import tqdm
 

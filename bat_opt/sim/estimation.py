@@ -38,12 +38,11 @@ has lost the object, and it re-initialises from those frames. A covariance that 
 finite and positive definite (checked by a Cholesky factorisation each frame) re-initialises the
 filter from the recent frames. Updates use the Joseph form and are re-symmetrised.
 
-The model is the truth's: :func:`bat_opt.world.drag_acceleration`, the one source of the drag
-model, which :func:`bat_opt.world.flight_derivative` and :func:`bat_opt.world.flight_jacobian`
-also call. The filter calls it on scalar components (numpy calls on a (6,) array cost ~10 us
-each and one RK4 step with its Jacobian needs eight, against 6 us for the whole step this way).
-tests/test_estimation.py pins :func:`flight_step` to world's functions and to
-:func:`bat_opt.world.propagate` to round-off.
+The model is :func:`bat_opt.model.drag.drag_acceleration`, the one source of the drag model,
+which :func:`bat_opt.model.drag.flight_derivative` and :func:`bat_opt.model.drag.flight_jacobian`
+also call; the filter's RK4 step with its exact Jacobian is :func:`bat_opt.model.drag.rk4_step`,
+on scalar components (small numpy arrays would cost more than the arithmetic). The tests pin
+:func:`flight_step` to those functions and to :func:`bat_opt.model.drag.propagate` to round-off.
 """
 
 from __future__ import annotations
@@ -81,7 +80,7 @@ NEWTON_ITERATIONS = 30
 
 
 # --------------------------------------------------------------------------------------------
-# The model (bat_opt.world.flight_derivative on components), the RK4 map and its Jacobian
+# The model (bat_opt.model.drag.flight_derivative on components), the RK4 map and its Jacobian
 # --------------------------------------------------------------------------------------------
 
 def flight_step(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.02):
@@ -171,7 +170,7 @@ class EstimationError(ValueError):
 class EKFConfig:
     """What the filter knows about the object and the camera (SI units).
 
-    Defaults: the camera of :class:`bat_opt.world.Camera` (2 mm, 0.02 rad per frame), and a
+    Defaults: the camera of :class:`bat_opt.sim.world.Camera` (2 mm, 0.02 rad per frame), and a
     process noise small enough that the steady-state velocity standard deviation (about
     10 mm/s at 150 fps for q_accel = 1e-3) sits below the default convergence threshold
     (20 mm/s). q_accel = 1e-3 m^2/s^3 grows a position uncertainty of sqrt(q T^3 / 3) = 3 mm

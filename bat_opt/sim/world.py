@@ -1,4 +1,4 @@
-"""The simulated world of the closed loop (issue 5): the truth and the sensors, no estimation.
+"""The simulated world of the closed loop (Sec. V): the truth and the sensors, no estimation.
 
 Sec. V of the paper ran Algorithm 1 on a real arm: objects "thrown by hand from more than 3
 meters away", watched by a Ximea MQ022CG-CM high-speed camera whose frames fed an extended
@@ -7,13 +7,8 @@ Kalman filter "that models air drag", and a WAM that reached its commanded hit s
 velocities". This module simulates that world so the loop built on it (estimation, planning,
 swing: other modules) can be scored against Table II:
 
-* :class:`Drag`, :func:`drag_for`: quadratic air drag F = -1/2 rho C_d A |v| v on the centre of
-  mass, no torque (constant spin), per object.
-* :func:`simulate_flight`, :class:`DragFlight`, :func:`cross_vertical`,
-  :func:`closest_approach_to`: the flight with drag and gravity, integrated by
-  scipy.integrate.solve_ivp (DOP853, tight tolerances); :func:`propagate` is a vectorised
-  fixed-step RK4 of the same equations for an estimator, with :func:`flight_derivative` and
-  :func:`flight_jacobian` as the one source of the dynamics.
+* the flight with air drag is :mod:`bat_opt.model.drag`'s (:class:`~bat_opt.model.drag.DragFlight`,
+  :func:`~bat_opt.model.drag.cross_vertical`, :func:`~bat_opt.model.drag.closest_approach_to`);
 * :class:`Camera`: 150 frames per second measuring (x, y, angle) with Gaussian noise and
   optional dropped frames.
 * :func:`random_hand_throws`: seeded throws from more than 3 m away, through the arm's reach.
@@ -23,10 +18,8 @@ swing: other modules) can be scored against Table II:
   target's vertical line.
 
 State vectors are (x, y, vx, vy, angle, omega) in the paper's frame (J1 at the origin, x towards
-the target, y up), SI units, as :meth:`bat_opt.objects.Flight.at` returns them.
-
-Named constants live here rather than in bat_opt.constants because this module was written while
-that file was being edited by others; they are candidates to move there.
+the target, y up), SI units, as every :class:`bat_opt.model.flight.Flight` returns them. The
+constants of the simulated sensors and the arm's execution live here, with their sources.
 """
 
 from __future__ import annotations
@@ -382,7 +375,7 @@ def bat_truth(problem: Problem, state, theta, theta_dot, drag: Drag | None = Non
       for dt relative to the hit), the object flies (with drag); contact is the first time in
       +- ``window`` at which the object's boundary reaches the bat line (resimulate's gap falls
       through 0) with the contact on the bat, and the impact is applied there. A gap within
-      :data:`bat_opt.constants.CONTACT_TOL` at the commanded time is contact at that time (the
+      :data:`bat_opt.model.constants.CONTACT_TOL` at the commanded time is contact at that time (the
       planner's own tolerance), so a perfect hit reproduces resimulate exactly. A mistimed hit
       still hits, at another pose and contact, as a real bat would; it misses when the object
       passes beyond the bat's ends or the window.

@@ -7,14 +7,14 @@ about s_dot = 1), with
     q(0) = q0,  q''(0) = 0 (natural start: the start tangent is free),  q(T) = theta,
     q'(T) = theta_dot,
 
-so that s_dot = 1 at the end gives exactly the hit velocity. TOPP-RA (``toppra``, PAPER-NOTES)
+so that s_dot = 1 at the end gives exactly the hit velocity. TOPP-RA (``toppra``, docs/model.md, sec. 9)
 then finds the fastest s(t) from s_dot = 0 to s_dot = 1 (``compute_trajectory(sd_start=0,
 sd_end=1)``: this is what imposes the final joint velocity) under
 
 - joint velocity limits |q_k_dot| <= Omega_k,
 - joint acceleration limits |q_k_ddot| <= Phi_k,
 - joint torque limits |tau_k| <= tau_max_k, tau = the rigid two-link inverse dynamics of
-  :func:`bat_opt.arm.inverse_dynamics` (the model of the impact), through
+  :func:`bat_opt.model.arm.inverse_dynamics` (the model of the impact), through
   :class:`toppra.constraint.JointTorqueConstraint` with the interpolation discretisation;
 
 and ``ParametrizeConstAccel`` turns it into a trajectory whose path acceleration s_ddot is
@@ -29,19 +29,13 @@ a few multiples of the 1-D time-optimal swing of the slowest joint (:func:`joint
 lower bound on any swing under the velocity and acceleration limits): the fastest of them wins.
 
 TOPP-RA enforces the constraints at the grid points only (both ends of every grid interval with
-the interpolation scheme); between them the sampled values can exceed a limit slightly. Measured
-on the 26 hit plans of the default problem (hit times 0.38-0.5) and the Fig. 8 examples, without
-a margin, sampled at 20 kHz: the velocity overshoots by up to 6e-4 of its limit with 25 grid
-intervals, 1.7e-4 with 50, 1.2e-4 with 100, 5e-5 with 150, 3e-5 with 200 (largest just before the
-hit, where the path bends most); acceleration and torque (with torque limits low enough to bind)
-stayed within 1e-6. All three limits are therefore tightened by :data:`MARGIN` = 0.1 %, the
-velocity limit never below the hit speed (which must be reached), so that the swing sampled at any
-rate stays within the true limits; only a hit speed within ~1e-4 of Omega can show the
-overshoot (3e-5 of the limit measured with the hit speed exactly at Omega_1).
-
-Grid: :data:`GRID_POINTS` = 100 intervals, one TOPP-RA call about 2.7 ms (25: 1.4 ms, 50: 1.8,
-150: 3.5, 200: 4.3, 400: 7.6 ms); the duration is within 0.05 % of the 400-interval one (25
-intervals: 0.3 %) and the margin costs at most 0.1 %. Usually one or two time scales are tried.
+the interpolation scheme); between them the sampled values can exceed a limit slightly, most
+just before the hit, where the path bends most, and less on a finer grid. All three limits are
+therefore tightened by :data:`MARGIN`, the velocity limit never below the hit speed (which must
+be reached), so that the swing sampled at any rate stays within the true limits; only a hit
+speed within about MARGIN of Omega can show the overshoot (the tests hold it there).
+:data:`GRID_POINTS` trades the time of a TOPP-RA call against the accuracy of the duration
+(the README gives the measured trade-off).
 
 The result is a :class:`bat_opt.trajectory.base.SwingResult`; a planning failure (hit speed beyond
 Omega, TOPP-RA's return code, a swing longer than the budget t_hit - tau_p) is a result with
