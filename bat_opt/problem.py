@@ -170,12 +170,55 @@ class Problem:
 # --- schema ----------------------------------------------------------------------------------
 # key -> (kind, check, required). kinds: "float", "int", "str", "vec2", "range", "vertices".
 
-def _pos(unit):
-    return (lambda v: v > 0, f"must be > 0 {unit}".strip())
+#: Magnitudes beyond which a number does not describe a batting problem [SI]. Every number of a
+#: problem is held to one of them, so that no value the model computes overflows a float; the
+#: README's problem-file reference lists them.
+MAX_DISTANCE = 100.0        #: throw position, target [m]
+MAX_SPEED = 50.0            #: throw speed [m/s] (the fastest thrown balls reach about 45 m/s)
+MAX_SPIN = 1000.0           #: throw angular velocity [rad/s]
+MAX_ANGLE = 1000.0          #: throw angle [rad]
+MAX_SIZE = 10.0             #: object dimensions, arm lengths [m]
+MAX_MASS = 1000.0           #: masses [kg]
+MAX_INERTIA = 1000.0        #: inertias [kg m^2]
+MAX_TIME = 60.0             #: hit time [s]
+MAX_LATENCY = 10.0          #: planning latency tau_p [s]
+MAX_GRAVITY = 100.0         #: [m/s^2]
+MAX_JOINT_ANGLE = 100.0     #: joint ranges, initial pose, WAM offsets [rad]
+MAX_JOINT_RATE = 1000.0     #: Omega [rad/s]
+MAX_JOINT_ACCELERATION = 1e5   #: Phi [rad/s^2]
+MAX_JERK = 1e8              #: [rad/s^3]
+MAX_TORQUE = 1e5            #: [N m]
 
 
-def _nonneg(unit):
-    return (lambda v: v >= 0, f"must be >= 0 {unit}".strip())
+def _g(v) -> str:
+    return f"{v:g}"
+
+
+def _pos(unit, hi=None):
+    if hi is None:
+        return (lambda v: v > 0, f"must be > 0 {unit}".strip())
+    return (lambda v: 0 < v <= hi,
+            lambda v: f"must be > 0 {unit}".strip() if not v > 0 else f"must be at most {_g(hi)} {unit}".strip())
+
+
+def _nonneg(unit, hi=None):
+    if hi is None:
+        return (lambda v: v >= 0, f"must be >= 0 {unit}".strip())
+    return (lambda v: 0 <= v <= hi,
+            lambda v: f"must be >= 0 {unit}".strip() if not v >= 0 else f"must be at most {_g(hi)} {unit}".strip())
+
+
+def _abs_upto(hi, unit):
+    return (lambda v: abs(v) <= hi, f"must be in [-{_g(hi)}, {_g(hi)}] {unit}".strip())
+
+
+def _each_upto(hi, unit):
+    """Both components of a pair (a vector, a range) at most hi in magnitude."""
+    return (lambda v: max(abs(v[0]), abs(v[1])) <= hi, f"must have both components in [-{_g(hi)}, {_g(hi)}] {unit}")
+
+
+def _both_pos(what, hi, unit):
+    return (lambda v: 0 < v[0] <= hi and 0 < v[1] <= hi, f"both {what} must be in (0, {_g(hi)}] {unit}")
 
 
 def _choice(options):
@@ -186,28 +229,38 @@ _ANY = (lambda v: True, "")
 
 _OBJECT = {
     "shape": ("str", _choice(tuple(SHAPES)), True),
-    "mass": ("float", _pos("kg"), True),
-    "inertia": ("float", _pos("kg m^2"), True),
+    "mass": ("float", _pos("kg", MAX_MASS), True),
+    "inertia": ("float", _pos("kg m^2", MAX_INERTIA), True),
 }
-# every registered shape's parameters (a key shared by two shapes has one kind)
-_OBJECT.update({key: (kind, _ANY, False) for cls in SHAPES.values() for key, kind in cls.keys.items()})
+
+
+def _size_ok(v) -> bool:
+    flat = [v] if isinstance(v, float) else [x for p in v for x in (p if isinstance(p, tuple) else (p,))]
+    return all(abs(x) <= MAX_SIZE for x in flat)
+
+
+# every registered shape's parameters (a key shared by two shapes has one kind), at most
+# MAX_SIZE in magnitude; the shape checks the rest
+_SIZE = (_size_ok, f"must be at most {_g(MAX_SIZE)} m in magnitude (a larger object is not batted)")
+_OBJECT.update({key: (kind, _SIZE, False) for cls in SHAPES.values() for key, kind in cls.keys.items()})
 _THROW = {
-    "position": ("vec2", _ANY, True),
-    "velocity": ("vec2", _ANY, True),
-    "angle": ("float", _ANY, False),
-    "angular_velocity": ("float", _ANY, False),
+    "position": ("vec2", _each_upto(MAX_DISTANCE, "m (a throw from farther away is not a batting problem)"), True),
+    "velocity": ("vec2", (lambda v: math.hypot(*v) <= MAX_SPEED,
+                          f"must be a speed <= {_g(MAX_SPEED)} m/s (faster is not a batting problem)"), True),
+    "angle": ("float", _abs_upto(MAX_ANGLE, "rad"), False),
+    "angular_velocity": ("float", _abs_upto(MAX_SPIN, "rad/s"), False),
 }
 _TASK = {
-    "target": ("vec2", _ANY, True),
+    "target": ("vec2", _each_upto(MAX_DISTANCE, "m"), True),
     "restitution": ("float", (lambda v: 0 <= v <= 1, "must be in [0, 1]"), False),
-    "initial_pose": ("vec2", _ANY, False),
-    "planning_latency": ("float", _nonneg("s"), False),
-    "hit_time": ("float", _pos("s"), False),
+    "initial_pose": ("vec2", _each_upto(MAX_JOINT_ANGLE, "rad"), False),
+    "planning_latency": ("float", _nonneg("s", MAX_LATENCY), False),
+    "hit_time": ("float", _pos("s", MAX_TIME), False),
 }
 _MODEL = {
     "impact": ("str", _choice(IMPACT_MODELS), False),
     "energy": ("str", _choice(ENERGY_MODELS), False),
-    "gravity": ("float", _pos("m/s^2"), False),
+    "gravity": ("float", _pos("m/s^2", MAX_GRAVITY), False),
     "swing": ("str", _choice(SWING_MODELS), False),
 }
 _PLANNER = {
@@ -218,16 +271,17 @@ _PLANNER = {
     "min_feasible": ("int", (lambda v: v >= 1, "must be an integer >= 1"), False),
     "brake": ("bool", _ANY, False),
 }
-_ARM = {name: ("float", _pos("(SI)"), False) for name in
-        ("l1", "l2", "lb", "d1", "d2", "db", "m1", "m2", "mb", "sigma1", "sigma2", "sigmab")}
+_ARM = {name: ("float", _pos("m", MAX_SIZE), False) for name in ("l1", "l2", "lb", "d1", "d2", "db")}
+_ARM.update({name: ("float", _pos("kg", MAX_MASS), False) for name in ("m1", "m2", "mb")})
+_ARM.update({name: ("float", _pos("kg m^2", MAX_INERTIA), False) for name in ("sigma1", "sigma2", "sigmab")})
 _ARM.update({
-    "theta1_range": ("range", _ANY, False),
-    "theta2_range": ("range", _ANY, False),
+    "theta1_range": ("range", _each_upto(MAX_JOINT_ANGLE, "rad"), False),
+    "theta2_range": ("range", _each_upto(MAX_JOINT_ANGLE, "rad"), False),
     "theta2_branch": ("str", _choice(BRANCHES), False),
-    "omega": ("vec2", (lambda v: v[0] > 0 and v[1] > 0, "both limits must be > 0 rad/s"), False),
-    "phi": ("vec2", (lambda v: v[0] > 0 and v[1] > 0, "both limits must be > 0 rad/s^2"), False),
-    "jerk": ("vec2", (lambda v: v[0] > 0 and v[1] > 0, "both limits must be > 0 rad/s^3"), False),
-    "torque": ("vec2", (lambda v: v[0] > 0 and v[1] > 0, "both limits must be > 0 N m"), False),
+    "omega": ("vec2", _both_pos("limits", MAX_JOINT_RATE, "rad/s"), False),
+    "phi": ("vec2", _both_pos("limits", MAX_JOINT_ACCELERATION, "rad/s^2"), False),
+    "jerk": ("vec2", _both_pos("limits", MAX_JERK, "rad/s^3"), False),
+    "torque": ("vec2", _both_pos("limits", MAX_TORQUE, "N m"), False),
 })
 def _sign(v):
     return v in (-1.0, 1.0)
@@ -235,12 +289,12 @@ def _sign(v):
 
 _WAM = {
     "rate": ("float", (lambda v: 10 <= v <= 10_000, "must be in [10, 10000] Hz"), False),
-    "joint1": ("float", _ANY, False),
-    "joint3": ("float", _ANY, False),
-    "mirrored_joint3": ("float", _ANY, False),
-    "joint2_offset": ("float", _ANY, False),
+    "joint1": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
+    "joint3": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
+    "mirrored_joint3": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
+    "joint2_offset": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
     "joint2_sign": ("float", (_sign, "must be 1 or -1"), False),
-    "joint4_offset": ("float", _ANY, False),
+    "joint4_offset": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
     "joint4_sign": ("float", (_sign, "must be 1 or -1"), False),
 }
 _TABLES = {"object": _OBJECT, "throw": _THROW, "task": _TASK, "arm": _ARM, "model": _MODEL, "planner": _PLANNER,
@@ -302,7 +356,7 @@ def _build(cls, data: dict, table: str, schema: dict):
             continue
         v = _coerce(f"{table}.{key}", kind, data[key])
         if not check(v):
-            raise ProblemError(f"{table}.{key} = {_fmt(data[key])}: {msg}")
+            raise ProblemError(f"{table}.{key} = {_fmt(data[key])}: {msg(v) if callable(msg) else msg}")
         out[key] = v
     return cls(**out)
 
@@ -329,7 +383,7 @@ def _object(data) -> ObjectSpec:
             continue
         v = _coerce(f"object.{key}", kind, data[key])
         if not check(v):
-            raise ProblemError(f"object.{key} = {_fmt(data[key])}: {msg}")
+            raise ProblemError(f"object.{key} = {_fmt(data[key])}: {msg(v) if callable(msg) else msg}")
         values[key] = v
     cls = SHAPES[values["shape"]]
     takes = ", ".join(f"object.{k}" for k in cls.keys)
@@ -378,6 +432,11 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
         a, b = arm.theta2_limits("standard")
         raise ProblemError(f"task.initial_pose[1] = {t2}: must be inside arm.theta2_range [{a}, {b}] rad "
                            f"or its mirror [{-b}, {-a}] rad")
+    d = math.hypot(*task.target)
+    if d <= arm.reach:
+        raise ProblemError(f"task.target = {list(task.target)}: must be farther from J1 than the bat reaches "
+                           f"({arm.reach:.3f} m; it is {d:.3f} m): the object would fly back through the arm's "
+                           f"workspace, and the planner does not model collisions with the arm")
     a, b = problem.theta2_limits
     if not a <= t2 <= b:
         raise ProblemError(f"task.initial_pose[1] = {t2}: must be inside [{a}, {b}] rad "

@@ -7,7 +7,8 @@ vx in [-5, -2] m/s (towards the arm) and vy in [-2, 3] m/s; the flight is integr
 t = 0. The rest: shape ellipse / circle / the convex hexagon below (equally likely), semi-axes in
 [0.03, 0.08] m (a circle of radius 0.75 x the first), mass 0.0175 kg with the inertia of a
 uniform plate, angle in [0, 2 pi), spin in [-15, 15] rad/s, target x in [1, 3] m and y in
-[-0.5, 1.5] m, restitution in [0.3, 1]. The arm, its start pose (0, 3) and tau_p = 0.005 s are
+[-0.5, 1.5] m (a target within the bat's reach is moved out radially to 1.175 m from J1),
+restitution in [0.3, 1]. The arm, its start pose (0, 3) and tau_p = 0.005 s are
 the defaults; both models are "rigid" unless asked otherwise. A throw passing through reach does
 not guarantee a feasible hit: roughly a third are plannable.
 """
@@ -25,6 +26,8 @@ HEXAGON = [[-0.06362, -0.0142], [-0.01362, -0.0592], [0.03638, -0.0542], [0.0663
 SHAPES = ("ellipse", "circle", "polygon")
 MASS = 0.0175
 GRAVITY = 9.81
+#: targets are at least this far from J1 [m]: 1 cm beyond the default arm's reach (1.165 m)
+TARGET_MIN_DISTANCE = 1.175
 
 
 def build_throw(hx, hy_frac, t_hit, vx, vy, shape, size1, size2, angle, omega, dx, dy, e,
@@ -40,6 +43,12 @@ def build_throw(hx, hy_frac, t_hit, vx, vy, shape, size1, size2, angle, omega, d
         obj.update(radius=0.75 * size1, inertia=MASS * (0.75 * size1) ** 2 / 2)
     else:
         obj.update(vertices=HEXAGON, inertia=3.01e-5)
+    # a target within the bat's reach is not a batting problem (bat_opt.problem): move it out
+    # radially to just beyond the reach of the default arm, so that the other draws stay as they are
+    reach = TARGET_MIN_DISTANCE
+    dist = float(np.hypot(dx, dy))
+    if dist <= reach:
+        dx, dy = dx * reach / dist, dy * reach / dist
     data = {
         "object": obj,
         "throw": {"position": list(free.position), "velocity": list(free.velocity), "angle": angle,
