@@ -1,8 +1,8 @@
 """Golden numbers from the paper, each citing its figure and a tolerance the paper supports.
 
 Printed values carry three decimals unless noted; where a number cannot be reproduced to its
-printed precision because the paper's own numbers disagree (PAPER-NOTES.md), the test says so and
-checks what the printed inputs do support.
+printed precision because the paper's own numbers disagree (docs/model.md, sec. 8), the test says
+so and checks what the printed inputs do support.
 """
 
 import itertools
@@ -10,14 +10,15 @@ import itertools
 import numpy as np
 import pytest
 
-from bat_opt import Arm, default_problem, resimulate
+from bat_opt import default_problem, resimulate
 from bat_opt.model.arm import contact_jacobian_n, energy, inverse_kinematics, link_dirs
 from bat_opt.planners.discretised import evaluate
 from bat_opt.model.impact import contact_point_velocity, impulse, nWn_arm, object_after
 from bat_opt.model.flight import FreeFlight as Flight
 from bat_opt.model.swing import timing
 
-ARM = Arm()
+from conftest import ARM
+
 HALF_UNIT = 5e-4  # half a unit in the third decimal
 
 
@@ -39,7 +40,7 @@ def test_ellipse_flight_figs_5_6(t, position, rotation):
 
 def test_figs_5_6_were_computed_with_g_9_8():
     """With g = 9.81 the ellipse is at y = 0.42195 at t = 0.39, which prints as 0.422, not the
-    paper's 0.423: Figs. 5-6 used 9.8 (PAPER-NOTES.md says 9.81; the digits say otherwise)."""
+    paper's 0.423: Figs. 5-6 used 9.8 (docs/model.md, sec. 1)."""
     t = default_problem().flight
     y = Flight(t.position, t.velocity, g=9.81).at(0.39)[1]
     assert abs(y - 0.423) > HALF_UNIT
@@ -91,8 +92,9 @@ def test_fig6_printed_states_touch_the_ellipse(state):
 
 def test_fig6_suboptimal_energy_with_the_printed_formula():
     """Fig. 6: the sub-optimal state's printed energy -1.817 is reproduced within 1 % by the
-    printed kinetic energies (PAPER-NOTES.md); the optimal state's -3.602 is not reproduced
-    by either model (the printed numbers disagree), so it is not tested."""
+    printed kinetic energies (docs/model.md, sec. 8; the energy models are in sec. 4); the optimal
+    state's -3.602 is not reproduced by either model (the printed numbers disagree), so it is not
+    tested."""
     E = energy(ARM, -0.184, 2.137, -0.588, -2.450, model="paper")
     assert E == pytest.approx(-1.817, rel=0.01)
 
@@ -171,8 +173,8 @@ def test_fig7_post_impact_velocity_rigid_model():
 
 
 def test_fig7_post_impact_velocity_paper_model_is_high():
-    """The printed decoupled W gives V+_x about 5 % above the printed value (PAPER-NOTES.md),
-    outside the rounding spread: one reason 'rigid' is the default."""
+    """The printed decoupled W gives V+_x about 5 % above the printed value (docs/model.md, sec. 8;
+    the W forms are in sec. 5), outside the rounding spread: one reason 'rigid' is the default."""
     vx, vy, _ = _fig7_after("paper")
     assert vx[0] == pytest.approx(5.746, abs=HALF_UNIT)
     assert vy[0] == pytest.approx(-1.790, abs=HALF_UNIT)
@@ -181,7 +183,7 @@ def test_fig7_post_impact_velocity_paper_model_is_high():
 def test_fig7_post_impact_angular_velocity():
     """The printed 52.455 rad/s is not reproducible: r_o x n is about 9 mm and each rounding of
     the printed contact point moves it by several percent; either model gives close to 60
-    (PAPER-NOTES.md). Checked here: the rigid model's value and its sign."""
+    (docs/model.md, sec. 8). Checked here: the rigid model's value and its sign."""
     _, _, w = _fig7_after("rigid")
     assert 55.0 < w[0] < 65.0
 
@@ -242,7 +244,7 @@ def test_fig6_optimal_state():
     range starts at -0.286. The paper's simulations used no planning latency (the printed
     optimum breaks (31) for any tau_p above 0.4 ms); with tau_p = 0 and dense sampling the planner
     returns the printed pose and rate in either model. theta2_dot and E depend on the target,
-    which Figs. 5-6 do not print, so they are not compared (PAPER-NOTES.md)."""
+    which Figs. 5-6 do not print, so they are not compared (docs/model.md, sec. 8)."""
     from dataclasses import replace
 
     from bat_opt.planners.discretised import plan

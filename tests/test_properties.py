@@ -2,9 +2,9 @@
 
 Each test derives what it checks from first principles (Newton's laws, the two-link Lagrangian,
 plane geometry) or from an independent method (numpy.roots, dense sampling, re-simulation),
-never from the function under test. Tolerances come from bat_opt.constants where they are the
-package's own promises (TARGET_TOL, CONSTRAINT_TOL, CONTACT_TOL, SAME_CONTACT_TOL); the others
-are floating-point round-off allowances, stated where used.
+never from the function under test. Tolerances come from bat_opt.model.constants where they are
+the package's own promises (TARGET_TOL, CONSTRAINT_TOL, CONTACT_TOL, SAME_CONTACT_TOL); the
+others are floating-point round-off allowances, stated where used.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from bat_opt.model.impact import impulse, nWn_arm, nWn_free, object_after, task_
 from bat_opt.model.swing import lambdas, timing_bounds, velocity_set
 from bat_opt.verify import check_plan, resimulate
 
-ARM = Arm()
+from conftest import ARM
 
 
 def prop(n):
@@ -105,7 +105,7 @@ def hand_mass_matrix(arm: Arm, th1, th2):
     """Two-link mass matrix from the bodies' own velocities (no lumping, no formula reuse).
 
     Link 1 pivots about J1 (sigma1 about J1). Link 2 and the bat rotate at th1_dot + th2_dot;
-    their centres are at l1 l1_hat + d l2_hat; sigma2, sigmab are about J2 (PAPER-NOTES.md),
+    their centres are at l1 l1_hat + d l2_hat; sigma2, sigmab are about J2 (docs/model.md, sec. 3),
     so about their centres they are sigma - m d^2.
     """
     l1h = np.array([np.cos(th1), np.sin(th1)])
@@ -420,7 +420,8 @@ from bat_opt.analysis.random_problems import build_throw as _build
 
 
 def build_throw(hx, hy_frac, t_hit, *args):
-    """The library's generator (bat_opt.random_problems), with the hit point it was built from."""
+    """The library's generator (bat_opt.analysis.random_problems), with the hit point it was built
+    from."""
     hy = hy_frac * float(np.sqrt(0.8**2 - hx**2))
     return _build(hx, hy_frac, t_hit, *args), (hx, hy), t_hit
 

@@ -4,15 +4,16 @@ bad input rejected with a message naming the key, the value and what is allowed.
 import json
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
 
 from bat_opt.cli import main
 from bat_opt.model.constants import TARGET_TOL
 
-ROOT = Path(__file__).resolve().parents[1]
-EXAMPLES = sorted((ROOT / "examples").glob("*.toml"))
+from conftest import EXAMPLES, run_cli, write
+
+#: every example problem file
+TOMLS = sorted(EXAMPLES.glob("*.toml"))
 
 GOOD = """
 [object]
@@ -43,30 +44,18 @@ target = [1.5, 0.1]
 """
 
 
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def write(tmp_path, text, name="p.toml"):
-    p = tmp_path / name
-    p.write_text(text)
-    return p
-
-
 JSON_KEYS = {"status", "planner", "model", "t_hit", "theta", "theta_dot", "tau", "tau1", "tau2", "energy",
              "contact", "v_bn", "object_after", "flight_time", "target_error", "solve_time_s"}
 
 
 def test_default_problem_solves(capsys):
-    code, out, err = run(capsys, "solve")
+    code, out, err = run_cli(capsys, "solve")
     assert code == 0, err
     assert "re-simulated" in out and "mm from the target" in out
 
 
 def test_json_schema(capsys):
-    code, out, _ = run(capsys, "solve", "--json")
+    code, out, _ = run_cli(capsys, "solve", "--json")
     d = json.loads(out)
     assert code == 0
     assert JSON_KEYS <= set(d)
@@ -80,16 +69,16 @@ def test_json_schema(capsys):
 
 
 def test_fixed_hit_time_and_models(capsys):
-    code, out, _ = run(capsys, "solve", "--hit-time", 0.39, "--impact", "paper", "--energy", "paper", "--json")
+    code, out, _ = run_cli(capsys, "solve", "--hit-time", 0.39, "--impact", "paper", "--energy", "paper", "--json")
     d = json.loads(out)
     assert code == 0 and d["t_hit"] == 0.39
     assert d["model"] == {"impact": "paper", "energy": "paper"}
     assert d["target_error"] < TARGET_TOL
 
 
-@pytest.mark.parametrize("path", EXAMPLES, ids=[p.name for p in EXAMPLES])
+@pytest.mark.parametrize("path", TOMLS, ids=[p.name for p in TOMLS])
 def test_every_example(capsys, path):
-    code, out, err = run(capsys, "solve", path, "--json")
+    code, out, err = run_cli(capsys, "solve", path, "--json")
     assert code in (0, 1), err
     d = json.loads(out)
     if code == 0:
@@ -99,14 +88,14 @@ def test_every_example(capsys, path):
 
 
 def test_examples_exist():
-    names = {p.name for p in EXAMPLES}
+    names = {p.name for p in TOMLS}
     assert {"fig5_6_ellipse.toml", "fig7_polygon.toml", "fig8a_pingpong.toml", "fig8b_hexagon.toml"} <= names
 
 
 def test_infeasible_never_in_reach(capsys, tmp_path):
     p = write(tmp_path, GOOD.replace("position = [1.5, 0.7]", "position = [5.0, 3.0]")
               .replace("velocity = [-2.8, 1.2]", "velocity = [1.0, 0.0]"))
-    code, out, _ = run(capsys, "solve", p, "--json")
+    code, out, _ = run_cli(capsys, "solve", p, "--json")
     d = json.loads(out)
     assert code == 1 and d["status"] == "infeasible" and d["status_detail"] == "out_of_reach"
     assert "never comes within reach" in d["reason"]
@@ -115,13 +104,13 @@ def test_infeasible_never_in_reach(capsys, tmp_path):
 def test_infeasible_target_out_of_range(capsys, tmp_path):
     """A target 40 m away needs more bat speed than Omega allows."""
     p = write(tmp_path, GOOD.replace("target = [1.5, 0.1]", "target = [40.0, 0.1]"))
-    code, out, _ = run(capsys, "solve", p)
+    code, out, _ = run_cli(capsys, "solve", p)
     assert code == 1
     assert "no feasible hit" in out and "reason" in out
 
 
 def test_poses(capsys):
-    code, out, _ = run(capsys, "poses", "--time", 0.29, "--json")
+    code, out, _ = run_cli(capsys, "poses", "--time", 0.29, "--json")
     d = json.loads(out)
     assert code == 0 and d["poses"]
     assert {"theta", "branch", "contact", "normal"} <= set(d["poses"][0])
@@ -151,7 +140,7 @@ def test_poses(capsys):
     (GOOD + "[model]\nimpact = \"soft\"\n", "model.impact", '"rigid"'),
 ])
 def test_bad_input_exit_2(capsys, tmp_path, text, key, words):
-    code, out, err = run(capsys, "solve", write(tmp_path, text))
+    code, out, err = run_cli(capsys, "solve", write(tmp_path, text))
     assert code == 2
     assert key in err and words in err
     assert "Traceback" not in err and out == ""
@@ -165,7 +154,7 @@ def test_bad_input_exit_2(capsys, tmp_path, text, key, words):
     (["poses", "--time", "0.001"], "--time 0.001"),
 ])
 def test_bad_options_exit_2(capsys, argv, words):
-    code, _, err = run(capsys, *argv)
+    code, _, err = run_cli(capsys, *argv)
     assert code == 2 and words in err and "Traceback" not in err
 
 
@@ -188,14 +177,14 @@ def test_console_script_has_no_traceback(tmp_path):
 
 def test_compare_json_and_csv(capsys, tmp_path):
     csv_path = tmp_path / "rows.csv"
-    code, out, err = run(capsys, "compare", ROOT / "examples" / "fig8b_hexagon.toml", "--random", 3, "--seed", 1,
-                         "--planners", "discretised,nlp", "--csv", csv_path)
+    code, out, err = run_cli(capsys, "compare", EXAMPLES / "fig8b_hexagon.toml", "--random", 3, "--seed", 1,
+                             "--planners", "discretised,nlp", "--csv", csv_path)
     assert code == 0, err
     assert "nlp vs discretised" in out and "solve time median" in out
     lines = csv_path.read_text().splitlines()
     assert lines[0].startswith("problem,planner,status,energy,t_hit,target_error,solve_time_s")
     assert len(lines) == 1 + 4 * 2
-    code, out, _ = run(capsys, "compare", ROOT / "examples" / "fig8b_hexagon.toml", "--planners", "discretised,nlp", "--json")
+    code, out, _ = run_cli(capsys, "compare", EXAMPLES / "fig8b_hexagon.toml", "--planners", "discretised,nlp", "--json")
     d = json.loads(out)
     assert code == 0 and {r["planner"] for r in d["rows"]} == {"discretised", "nlp"}
     c = d["summary"]["comparisons"]["nlp vs discretised"]
@@ -205,25 +194,25 @@ def test_compare_json_and_csv(capsys, tmp_path):
 @pytest.mark.parametrize("argv, words", [
     (["compare", "--random", "2", "--planners", "magic"], "--planners magic"),
     (["compare"], "no problems"),
-    (["compare", "--random", "-1"], "--random -1"),
+    (["compare", "--random", "-1"], "argument --random: -1: must be an integer in [0, 100000]"),
     (["compare", "--random", "1", "--json", "--csv", "x.csv"], "choose one"),
 ])
 def test_compare_bad_options_exit_2(capsys, argv, words):
-    code, _, err = run(capsys, *argv)
+    code, _, err = run_cli(capsys, *argv)
     assert code == 2 and words in err
 
 
 def test_solve_with_the_nlp_planners(capsys):
     for planner in ("nlp", "nlp-free-time"):
-        code, out, _ = run(capsys, "solve", "--planner", planner, "--json")
+        code, out, _ = run_cli(capsys, "solve", "--planner", planner, "--json")
         d = json.loads(out)
         assert code == 0 and d["planner"] == planner and d["target_error"] < TARGET_TOL
         assert d["solver_status"] == "Solve_Succeeded" and d["starts"] >= 1
 
 
 def test_simulate_cli(capsys):
-    code, out, err = run(capsys, "simulate", ROOT / "examples" / "fig8a_pingpong.toml", "--throws", 3, "--seed", 2,
-                         "--mode", "plan-once", "--json")
+    code, out, err = run_cli(capsys, "simulate", EXAMPLES / "fig8a_pingpong.toml", "--throws", 3, "--seed", 2,
+                             "--mode", "plan-once", "--json")
     assert code == 0, err
     d = json.loads(out)
     s = d["summaries"][0]
@@ -232,10 +221,10 @@ def test_simulate_cli(capsys):
 
 
 @pytest.mark.parametrize("argv, words", [
-    (["simulate", "--throws", "0"], "--throws 0"),
-    (["simulate", "--jobs", "0"], "--jobs 0"),
+    (["simulate", "--throws", "0"], "argument --throws: 0: must be an integer in [1, 100000]"),
+    (["simulate", "--jobs", "0"], "argument --jobs: 0: must be an integer in [1, 64]"),
     (["simulate", "--drop", "1.5"], "--drop 1.5"),
 ])
 def test_simulate_bad_options_exit_2(capsys, argv, words):
-    code, _, err = run(capsys, *argv)
+    code, _, err = run_cli(capsys, *argv)
     assert code == 2 and words in err

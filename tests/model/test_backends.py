@@ -5,13 +5,13 @@ import casadi as ca
 import numpy as np
 import pytest
 
-from bat_opt import Arm
 from bat_opt.model import arm as A
 from bat_opt.model import impact as I
 from bat_opt.model import swing as S
 from bat_opt.model.shapes import Ellipse
 
-ARM = Arm()
+from conftest import ARM
+
 RNG = np.random.default_rng(7)
 ATOL = 1e-12
 

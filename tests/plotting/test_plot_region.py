@@ -1,9 +1,9 @@
 """plot_region (Fig. 6a): the feasible states (theta1, theta1_dot) at the paper's hit time 0.39 s.
 
 The figure must agree with the planner: its grid of theta1_dot per pose tests (26), (31) and
-Omega as bat_opt.discretised does, so at every sampled pose the plotted feasible theta1_dot are
-the planner's interval [eta_a, eta_b] to within one grid step, and the discretised and NLP
-optima lie in the filled region.
+Omega as bat_opt.planners.discretised does, so at every sampled pose the plotted feasible
+theta1_dot are the planner's interval [eta_a, eta_b] to within one grid step, and the discretised
+and NLP optima lie in the filled region.
 """
 
 from __future__ import annotations

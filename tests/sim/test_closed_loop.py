@@ -2,7 +2,6 @@
 summary; Table II's categories are counted right; the filter's prediction is the truth's."""
 
 import math
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -13,12 +12,12 @@ from bat_opt.sim import world
 from bat_opt.sim.closed_loop import (CATEGORIES, LoopSettings, PredictedFlight, ThrowOutcome, categorize,
                                  simulate, summarize)
 
-EX = Path(__file__).resolve().parents[1] / "examples"
+from conftest import EXAMPLES
 
 
 @pytest.fixture(scope="module")
 def ball():
-    return load_problem(EX / "fig8a_pingpong.toml").with_task(hit_time=None)
+    return load_problem(EXAMPLES / "fig8a_pingpong.toml").with_task(hit_time=None)
 
 
 def test_prediction_matches_the_true_flight_with_drag(ball):

@@ -1,11 +1,11 @@
-"""Tests of the flight EKF (bat_opt.estimation; Sec. V, Algorithm 1 lines 2-3).
+"""Tests of the flight EKF (bat_opt.sim.estimation; Sec. V, Algorithm 1 lines 2-3).
 
-The truth is bat_opt.world's: flights with quadratic drag integrated by solve_ivp (DOP853,
-rtol 1e-11), seen by world's Camera. The filter's model is checked against world's
-flight_derivative / flight_jacobian / propagate, its Jacobian against finite differences, its
-statistics against the chi-square distribution (scipy, outside the filter). Every random draw
-is seeded. Tolerances are stated where used: round-off allowances, or what the issue asks of
-the filter (1e-4 m and 1e-3 m/s on a noiseless flight).
+The truth is the simulated world's: flights with quadratic drag (bat_opt.model.drag) integrated
+by solve_ivp (DOP853, rtol 1e-11), seen by bat_opt.sim.world's Camera. The filter's model is
+checked against bat_opt.model.drag's flight_derivative / flight_jacobian / propagate, its
+Jacobian against finite differences, its statistics against the chi-square distribution (scipy,
+outside the filter). Every random draw is seeded. Tolerances are stated where used: round-off
+allowances, or what the issue asks of the filter (1e-4 m and 1e-3 m/s on a noiseless flight).
 """
 
 from __future__ import annotations

@@ -1,4 +1,7 @@
-"""WAM joint commands: the swing generators, the follow-through, the exported files."""
+"""WAM joint commands: the swing generators, the follow-through, the exported files.
+
+The dynamics they rely on (inverse dynamics, braking distance) are tested in
+tests/model/test_dynamics.py, the `bat-opt export` command in tests/cli/test_export_cli.py."""
 
 import json
 import math
@@ -7,19 +10,13 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from bat_opt import Arm, default_problem
-from bat_opt.model.arm import energy, inverse_dynamics
-from bat_opt.cli import main
-from bat_opt.model.braking import braking_distance
+from bat_opt import default_problem
 from bat_opt.trajectory.base import LIMIT_RTOL, Limits
 from bat_opt.trajectory.commands import HIT_POSITION_TOL, HIT_VELOCITY_TOL, build_commands
-from bat_opt.trajectory.ruckig_swing import ruckig_calculate, ruckig_input
 from bat_opt.planners.discretised import plan as discretised_plan
 from bat_opt.trajectory.export import read, render
 from bat_opt.analysis.random_problems import random_problems
 from bat_opt import solve
-
-ARM = Arm()
 
 
 def jerk_limited(P):
@@ -31,36 +28,6 @@ def default_commands():
     P = default_problem()
     plan = discretised_plan(P)
     return P, plan, build_commands(P, plan, "ruckig")
-
-
-def test_inverse_dynamics_is_lagrange():
-    """tau = d/dt dL/dqdot - dL/dq of the same T and U as the energy model 'rigid', with the
-    derivatives taken symbolically (CasADi) from bat_opt.arm.energy itself."""
-    import casadi as ca
-
-    q, qd, qdd = ca.SX.sym("q", 2), ca.SX.sym("qd", 2), ca.SX.sym("qdd", 2)
-    T = energy(ARM, q[0], q[1], qd[0], qd[1], "rigid") - energy(ARM, q[0], q[1], 0.0, 0.0, "rigid")
-    L = T - energy(ARM, q[0], q[1], 0.0, 0.0, "rigid")
-    p = ca.gradient(L, qd)
-    tau = ca.jacobian(p, q) @ qd + ca.jacobian(p, qd) @ qdd - ca.gradient(L, q)
-    f = ca.Function("tau", [q, qd, qdd], [tau])
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        x = rng.uniform(-3, 3, 6)
-        np.testing.assert_allclose(np.array(inverse_dynamics(ARM, *x[:2], *x[2:4], *x[4:] * 10)),
-                                   np.array(f(x[:2], x[2:4], x[4:] * 10)).ravel(), rtol=1e-12, atol=1e-10)
-
-
-@pytest.mark.parametrize("v0", [0.01, 0.05, 0.3, 0.85, 2.0, 4.5])
-def test_braking_distance_is_ruckigs(v0):
-    """The closed-form braking distance (used by the follow-through constraint) against the
-    Ruckig velocity-interface brake it models."""
-    limits = Limits.of(ARM)
-    traj, why = ruckig_calculate(ruckig_input((0.0, 0.0), (v0, v0), (0.0, 0.0), limits, interface="velocity"))
-    assert traj is not None, why
-    end = traj.at_time(traj.duration)[0]
-    for k in range(2):
-        assert end[k] == pytest.approx(braking_distance(v0, ARM.phi[k], ARM.jerk[k]), rel=1e-9, abs=1e-12)
 
 
 def test_ruckig_swing_passes_through_the_hit_state(default_commands):
@@ -175,45 +142,3 @@ def test_round_trip(tmp_path, default_commands, fmt):
         doc = json.loads(content)
         assert doc["joint_names"] == ["wam_j1", "wam_j2", "wam_j3", "wam_j4"]
         assert set(doc["points"][0]) == {"positions", "velocities", "accelerations", "time_from_start"}
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def test_export_cli(capsys, tmp_path):
-    out = tmp_path / "swing.csv"
-    code, stdout, err = run(capsys, "export", "--out", out)
-    assert code == 0, err
-    assert "peak bat-tip speed" in stdout and "checks    all passed" in stdout
-    assert read(out)["meta"]["plan"]["planner"] == "discretised"
-    code, stdout, err = run(capsys, "export", "--format", "json")
-    assert code == 0 and json.loads(stdout)["meta"]["generator"] == "ruckig" and "checks" in err
-
-
-@pytest.mark.parametrize("argv, words", [
-    (["export", "--out", "x.txt"], "cannot tell the format"),
-    (["export", "--format", "npz"], "needs --out"),
-    (["export", "--rate", "1"], "--rate 1.0"),
-    (["export", "--out", "/nonexistent/x.csv"], "directory does not exist"),
-    (["export", "--samples", "0"], "--samples 0"),
-])
-def test_export_bad_options_exit_2(capsys, argv, words):
-    code, _, err = run(capsys, *argv)
-    assert code == 2 and words in err and "Traceback" not in err
-
-
-def test_export_bad_generator_exit_2(capsys):
-    with pytest.raises(SystemExit) as e:
-        main(["export", "--generator", "magic"])
-    assert e.value.code == 2
-
-
-def test_export_no_plan_exit_1(capsys, tmp_path):
-    P = tmp_path / "far.toml"
-    P.write_text(open(__file__.replace("test_commands.py", "../bat_opt/data/default.toml")).read()
-                 .replace("target = [1.5, 0.1]", "target = [40.0, 0.1]"))
-    code, _, err = run(capsys, "export", P, "--out", tmp_path / "x.csv")
-    assert code == 1 and "no plan to export" in err

@@ -26,18 +26,17 @@ from bat_opt.planners.discretised import plan as discretised_plan
 from bat_opt.trajectory.toppra_swing import (END_TOL, MARGIN, ToppraSegment, hit_path, joint_time_bound, parametrize,
                                   swing_constraints, toppra_swing)
 
+from conftest import EXAMPLES
+
 pytest.importorskip("toppra")
 
-EXAMPLES = "examples"
 RATE = 500.0
 
 
 def _problem(name):
     if name == "default":
         return default_problem()
-    from pathlib import Path
-
-    return load_problem(Path(__file__).resolve().parents[1] / EXAMPLES / f"{name}.toml")
+    return load_problem(EXAMPLES / f"{name}.toml")
 
 
 CASES = [("default", 0.38), ("default", 0.42), ("default", 0.45), ("default", 0.5),

@@ -2,7 +2,6 @@
 object shape and in both models, and their failure paths."""
 
 from dataclasses import replace
-from pathlib import Path
 
 import pytest
 
@@ -13,7 +12,8 @@ from bat_opt.analysis.random_problems import random_problems
 from bat_opt import solve
 from formulations import _nlp
 
-EX = Path(__file__).resolve().parents[1] / "examples"
+from conftest import EXAMPLES
+
 ENERGY_TIE = 1e-6   # J: the NLP may never lose to the discretised planner by more
 #: a dense discretisation lies above the continuous optimum by about 49 J / samples
 #: (benchmarks/sampling_tradeoff.py); with 20000 samples, 2.5e-3 J -- twice that is allowed
@@ -28,8 +28,8 @@ def with_models(P, impact, energy):
 CASES = [
     ("ellipse", lambda: default_problem(), 0.39),
     ("ellipse", lambda: default_problem(), 0.42),
-    ("circle", lambda: load_problem(EX / "fig8a_pingpong.toml"), 0.45),
-    ("polygon", lambda: load_problem(EX / "fig8b_hexagon.toml"), 0.30),
+    ("circle", lambda: load_problem(EXAMPLES / "fig8a_pingpong.toml"), 0.45),
+    ("polygon", lambda: load_problem(EXAMPLES / "fig8b_hexagon.toml"), 0.30),
 ]
 
 
@@ -52,15 +52,15 @@ def test_polygon_against_dense_normal_fans():
     """Polygons: the dense search is over normals per vertex (the contact is a vertex). Its gap
     to the continuous optimum falls like 1 / normals: 0.25 J at 101 normals here, so about
     0.025 J at 1000, the slack allowed below the dense energy."""
-    P = load_problem(EX / "fig8b_hexagon.toml")
+    P = load_problem(EXAMPLES / "fig8b_hexagon.toml")
     n = solve(P, "nlp", hit_time=0.3)
     dense = discretised_plan(P.with_settings(vertex_normals=1000), hit_time=0.3)
     assert n.ok and dense.ok
     assert dense.energy - 0.025 <= n.energy <= dense.energy + ENERGY_TIE
 
 
-@pytest.mark.parametrize("make", [lambda: default_problem(), lambda: load_problem(EX / "fig8a_pingpong.toml").with_task(hit_time=None),
-                                  lambda: load_problem(EX / "fig7_polygon.toml")])
+@pytest.mark.parametrize("make", [lambda: default_problem(), lambda: load_problem(EXAMPLES / "fig8a_pingpong.toml").with_task(hit_time=None),
+                                  lambda: load_problem(EXAMPLES / "fig7_polygon.toml")])
 def test_free_time_beats_the_scans(make):
     P = make()
     f = solve(P, "nlp-free-time")
