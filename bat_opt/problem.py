@@ -115,6 +115,9 @@ class Problem:
     planner: PlannerSettings = field(default_factory=PlannerSettings)
     name: str = ""
     wam: Wam = field(default_factory=Wam)
+    #: the "table.key" names the problem file set explicitly (the rest are defaults), so that a
+    #: command that picks a setting for the user knows not to override one the user chose
+    given: frozenset = field(default=frozenset(), compare=False, repr=False)
 
     def with_flight(self, flight: Flight) -> "Problem":
         """The same problem with another incoming flight."""
@@ -423,7 +426,8 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     flight = replace(throw, g=model.gravity)
     planner = _build(PlannerSettings, data.get("planner", {}), "planner", _PLANNER)
     wam = _build(Wam, data.get("wam", {}), "wam", _WAM)
-    problem = Problem(obj, flight, task, arm, model, planner, name, wam)
+    given = frozenset(f"{t}.{k}" for t, table in data.items() if isinstance(table, dict) for k in table)
+    problem = Problem(obj, flight, task, arm, model, planner, name, wam, given)
     t1, t2 = task.initial_pose
     lo, hi = arm.theta1_range
     if not lo <= t1 <= hi:

@@ -147,15 +147,21 @@ def summarize(rows, planners) -> dict:
     return out
 
 
+def _ms(stats: dict, key: str, spec: str = "7.2f") -> str:
+    """A statistic of solve times [ms], or "none" where nothing was timed."""
+    v = stats.get(key)
+    return f"{v:{spec}} ms" if v is not None and math.isfinite(v) else "none"
+
+
 def format_summary(summary: dict) -> str:
+    """The summary of :func:`summarize` as text, one line per planner and two per comparison."""
     lines = [f"{summary['problems']} problem(s)"]
     for name, s in summary["planners"].items():
         t = s["solve_time_ms"]
-        line = (f"  {name:<24} found {s['found']:>4}/{s['of']:<4} solve time median {t.get('median', math.nan):7.2f} ms, "
-                f"p95 {t.get('p95', math.nan):7.2f} ms, IQR {t.get('iqr', math.nan):6.2f} ms")
+        line = (f"  {name:<24} found {s['found']:>4}/{s['of']:<4} solve time median {_ms(t, 'median')}, "
+                f"p95 {_ms(t, 'p95')}, IQR {_ms(t, 'iqr', '6.2f')}")
         if "fixed_hit_time_ms" in s:
-            f = s["fixed_hit_time_ms"]
-            line += f"; at its hit time alone median {f.get('median', math.nan):.2f} ms"
+            line += f"; at its hit time alone median {_ms(s['fixed_hit_time_ms'], 'median', '.2f')}"
         if s["max_target_error_m"] is not None:
             line += f"; worst target error {s['max_target_error_m'] * 1e3:.2g} mm"
         lines.append(line)

@@ -8,6 +8,9 @@ from __future__ import annotations
 
 import os
 import sys
+import warnings
+
+import numpy as np
 
 from bat_opt import __version__
 from bat_opt.cli import compare, export, poses, simulate, solve
@@ -29,16 +32,38 @@ def build_parser() -> Parser:
 
 
 def main(argv=None) -> int:
+    """Run ``bat-opt ARGV``; returns the exit code (0, 1 or 2, see the module docstring)."""
     args = build_parser().parse_args(argv)
     run = {command.NAME: command.run for command in COMMANDS}[args.command]
     try:
-        return run(args)
+        # numpy's floating-point warnings are not the user's business: inputs are bounded by the
+        # schema, and a result that overflows is reported by the checks, not by a warning
+        with np.errstate(all="ignore"), warnings.catch_warnings():
+            warnings.simplefilter("ignore", RuntimeWarning)
+            code = run(args)
+            sys.stdout.flush()
+        return code
     except (ProblemError, PlannerError, UsageError) as e:
         print(f"bat-opt: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # output piped into `head`: not an error of ours
-        sys.stderr = open(os.devnull, "w")
+        _silence_stdout()
         return EXIT_OK
+    except OSError as e:
+        if e.filename is not None:
+            raise
+        # standard output could not be written (a full disk): say so in one line
+        _silence_stdout()
+        print(f"bat-opt: error: cannot write standard output ({e.strerror or e})", file=sys.stderr)
+        return EXIT_USAGE
+
+
+def _silence_stdout() -> None:
+    """Point standard output at /dev/null so that the interpreter's final flush of the unwritten
+    buffer raises nothing."""
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    os.dup2(devnull, sys.stdout.fileno())
+    os.close(devnull)
 
 
 if __name__ == "__main__":

@@ -4,8 +4,11 @@ option validation through the problem schema, and plot files."""
 from __future__ import annotations
 
 import argparse
+import contextlib
 import math
+import os
 import sys
+import tempfile
 from dataclasses import replace
 from pathlib import Path
 
@@ -16,19 +19,60 @@ from bat_opt.problem import SWING_MODELS, ProblemError, default_problem, load_pr
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 
+#: shown by every --help
+EXIT_CODES = ("exit codes: 0 a plan was found (or the run completed), 1 no feasible hit (the reason is "
+              "printed), 2 invalid input or usage (one line naming the option or key, the value and what is "
+              "allowed)")
+#: the largest counts the CLI accepts (a run beyond them would take days or exhaust memory)
+MAX_RANDOM = 100_000       #: compare --random
+MAX_THROWS = 100_000       #: simulate --throws
+MAX_PLOT_TIMES = 200       #: poses --plot-times COUNT
+MAX_SEED = 2**63 - 1       #: --seed
+
 
 class UsageError(Exception):
     """A usage error of the command line: the message names the option, the value and what is allowed."""
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """--help shows each option's default (argparse's "(default: ...)" where one is set)."""
+
+
 class Parser(argparse.ArgumentParser):
+    """argparse with one-line usage errors (exit 2, no traceback), defaults and exit codes in --help."""
+
+    def __init__(self, *args, **kwargs):
+        kwargs.setdefault("formatter_class", HelpFormatter)
+        kwargs.setdefault("epilog", EXIT_CODES)
+        super().__init__(*args, **kwargs)
+
     def error(self, message):  # argparse's own usage errors: exit 2, one line, no traceback
         self.print_usage(sys.stderr)
         print(f"bat-opt: error: {message}", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
 
 
+def bounded_int(flag: str, lo: int, hi: int, what: str = ""):
+    """argparse type: an integer in [lo, hi], else an error that names the flag and the range."""
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{text}: must be an integer") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{text}: must be an integer in [{lo}, {hi}]{what}")
+        return v
+    parse.__name__ = "integer"
+    return parse
+
+
+def seed_arg(p):
+    p.add_argument("--seed", type=bounded_int("--seed", 0, MAX_SEED), default=0, metavar="S",
+                   help="seed of the random generator (the same seed gives the same run)")
+
+
 def problem_arg(p):
+    """The optional problem file."""
     p.add_argument("problem", nargs="?", metavar="PROBLEM.toml",
                    help="problem file (TOML); default: the built-in Figs. 5-6 ellipse throw")
 
@@ -40,14 +84,18 @@ def planner_name(value: str) -> str:
     return value
 
 
-def planner_arg(p):
+def planner_arg(p, help_=None):
+    """--planner NAME, validated against the registry."""
     p.add_argument("--planner", default="discretised", metavar="NAME", type=planner_name,
-                   help="planner: " + ", ".join(planner_names()) + " (default: discretised)")
+                   help=help_ or "planner: " + ", ".join(planner_names()))
 
 
 def model_args(p):
-    p.add_argument("--samples", type=int, metavar="N", help="contact samples per hit time")
-    p.add_argument("--vertex-normals", type=int, metavar="N", help="polygon: normals per vertex")
+    """The problem settings a run may override: sampling, models, follow-through, swing model."""
+    p.add_argument("--samples", type=int, metavar="N",
+                   help="contact samples per hit time of a smooth shape (default: [planner] samples, 400)")
+    p.add_argument("--vertex-normals", type=int, metavar="N",
+                   help="polygon: normals per vertex (default: [planner] vertex_normals, 11)")
     p.add_argument("--impact", choices=IMPACT_MODELS, help="impact model (overrides [model] impact)")
     p.add_argument("--energy", choices=ENERGY_MODELS, help="energy model (overrides [model] energy)")
     p.add_argument("--brake", action="store_true", default=None,
@@ -57,12 +105,20 @@ def model_args(p):
 
 
 def load(args):
+    """The problem of ``args`` (file or built-in default) with the command line's overrides,
+    each validated through the schema; a sampling flag the object's shape does not use is an
+    error (the flag would be silently ignored)."""
     problem = load_problem(args.problem) if args.problem else default_problem()
     settings = {}
-    if args.samples is not None:
-        settings["samples"] = args.samples
-    if args.vertex_normals is not None:
-        settings["vertex_normals"] = args.vertex_normals
+    used = problem.object.shape.sampling
+    for flag, key in (("--samples", "samples"), ("--vertex-normals", "vertex_normals")):
+        value = getattr(args, key)
+        if value is None:
+            continue
+        if key != used:
+            raise UsageError(f"{flag} {value}: does not apply to shape = \"{problem.object.shape.kind}\", whose "
+                             f"contacts are set by --{used.replace('_', '-')}")
+        settings[key] = value
     if getattr(args, "policy", None):
         settings["policy"] = args.policy
     if args.brake:
@@ -89,10 +145,50 @@ def as_flag(build, table, values, flags=None):
         raise
 
 
+def check_output_path(flag: str, path) -> Path | None:
+    """Before any work: ``path`` names a file that can be written (not a directory, not "-", in an
+    existing, writable directory). Returns it as a Path (None stays None)."""
+    if path is None:
+        return None
+    if str(path) == "-":
+        raise UsageError(f"{flag} -: give a file name (this option writes a file, not standard output)")
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"{flag} {path}: is a directory; give a file name inside it")
+    parent = p.resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} is not writable")
+    return p
+
+
+def write_file(flag: str, path, content) -> None:
+    """Write ``content`` (str or bytes, or a callable that writes to an open binary file) to
+    ``path`` atomically: into a temporary file in the same directory, renamed into place. A
+    failed write (a full disk) leaves the old file, or none, and raises a one-line UsageError."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.resolve().parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            if callable(content):
+                content(f)
+            else:
+                f.write(content.encode("utf-8") if isinstance(content, str) else content)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise UsageError(f"{flag} {path}: cannot write ({e.strerror or e})") from None
+
+
 def check_plot_path(path):
+    """Before any work: ``path`` is a writable file name with an image format matplotlib writes."""
     if path is None:
         return
-    p = Path(path)
+    p = check_output_path("--plot", path)
     import matplotlib
 
     matplotlib.use("Agg")
@@ -101,17 +197,34 @@ def check_plot_path(path):
     fmts = Figure().canvas.get_supported_filetypes()
     ext = p.suffix.lstrip(".").lower()
     if ext not in fmts:
-        raise UsageError(f"--plot {path}: unknown image format {ext!r}; use one of {', '.join(sorted(fmts))}")
-    if not p.parent.exists():
-        raise UsageError(f"--plot {path}: directory {str(p.parent)!r} does not exist")
+        raise UsageError(f"--plot {path}: unknown image format {ext or '(no extension)'!r}; use one of "
+                         f"{', '.join(sorted(fmts))}")
 
 
-def save(fig, path):
-    try:
-        fig.savefig(path, dpi=130, bbox_inches="tight")
-    except OSError as e:
-        raise UsageError(f"--plot {path}: cannot write ({e.strerror})") from None
+def save(fig, path) -> str:
+    """Save a figure atomically (see :func:`write_file`); returns the line that says where."""
+    ext = Path(path).suffix.lstrip(".").lower()
+    write_file("--plot", path, lambda f: fig.savefig(f, format=ext, dpi=130, bbox_inches="tight"))
+    return f"plot      {path}"
+
+
+def say(args, line: str) -> None:
+    """A report line (where a plot went): on standard output, or on standard error when standard
+    output carries data (--json, or an export without --out)."""
+    data_on_stdout = getattr(args, "json", False) or (getattr(args, "out", "") is None and hasattr(args, "format"))
+    print(line, file=sys.stderr if data_on_stdout else sys.stdout)
+
+
+def apply_hit_time(args, problem, planner):
+    """``--hit-time`` into the problem's task (validated), if the planner takes a hit time."""
+    if args.hit_time is None:
+        return problem
+    if "hit_time" not in planner.Options.__dataclass_fields__:
+        raise UsageError(f"--hit-time {args.hit_time}: does not apply to --planner {planner.name}, which chooses the "
+                         f"hit time itself")
+    return as_flag(lambda: problem.with_task(hit_time=args.hit_time), "task", {"hit_time": args.hit_time})
 
 
 def fmt_vec(v, nd=3):
+    """A vector as "(x, y)" with nd decimals ("nan" where not finite)."""
     return "(" + ", ".join("nan" if not math.isfinite(x) else f"{x:.{nd}f}" for x in v) + ")"

@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import csv
+import io
 import json
-from pathlib import Path
 
 import numpy as np
 
-from bat_opt.cli.common import EXIT_OK, UsageError, check_plot_path, save
+from bat_opt.cli.common import (EXIT_OK, MAX_RANDOM, UsageError, bounded_int, check_output_path, check_plot_path, save,
+                                say, seed_arg, write_file)
 from bat_opt.planners import get_planner, make_options, planner_names
 from bat_opt.problem import load_problem
 
@@ -17,14 +19,15 @@ HELP = "run planners side by side on problems and random throws"
 
 def add_arguments(p) -> None:
     p.add_argument("problems", nargs="*", metavar="PROBLEM.toml", help="problem files (none: only --random)")
-    p.add_argument("--random", type=int, default=0, metavar="N", help="add N seeded random throws through reach")
-    p.add_argument("--seed", type=int, default=0, metavar="S", help="seed of the random throws")
+    p.add_argument("--random", type=bounded_int("--random", 0, MAX_RANDOM), default=0, metavar="N",
+                   help=f"add N seeded random throws through reach (N <= {MAX_RANDOM})")
+    seed_arg(p)
     p.add_argument("--planners", default="discretised,nlp", metavar="LIST",
                    help="comma-separated: " + ", ".join(planner_names()))
     p.add_argument("--starts", default="branches",
                    help="multi-start strategy of the planners that take one (the NLPs: best, branches, all)")
     p.add_argument("--json", action="store_true", help="print one JSON object (rows and summary)")
-    p.add_argument("--csv", metavar="FILE", help="write one row per problem and planner")
+    p.add_argument("--csv", metavar="FILE", help="write one row per problem and planner (a file, written atomically)")
     p.add_argument("--plot", metavar="FILE", help="draw Fig. 6a for the first problem: feasible region and optima")
 
 
@@ -41,30 +44,26 @@ def run(args) -> int:
         p = get_planner(name)
         if "starts" in p.Options.__dataclass_fields__:
             make_options(p, starts=args.starts)
-    if args.random < 0:
-        raise UsageError(f"--random {args.random}: must be >= 0")
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
+    csv_path = check_output_path("--csv", args.csv)
+    check_plot_path(args.plot)
     problems = [load_problem(p) for p in args.problems] + random_problems(args.random, args.seed)
     if not problems:
         raise UsageError("no problems: give PROBLEM.toml files or --random N")
-    check_plot_path(args.plot)
-    if args.csv and not Path(args.csv).resolve().parent.exists():
-        raise UsageError(f"--csv {args.csv}: directory does not exist")
     rows, plans = compare.run(problems, planners, starts=args.starts)
     summary = compare.summarize(rows, planners)
     if args.json:
         print(json.dumps({"rows": compare.rows_as_dicts(rows), "summary": summary}, indent=2))
     else:
         print(compare.format_summary(summary))
-    if args.csv:
-        import csv
-
+    if csv_path is not None:
+        buf = io.StringIO()
         dicts = compare.rows_as_dicts(rows)
-        with open(args.csv, "w", newline="") as f:
-            w = csv.DictWriter(f, fieldnames=list(dicts[0]))
-            w.writeheader()
-            w.writerows(dicts)
+        w = csv.DictWriter(buf, fieldnames=list(dicts[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(dicts)
+        write_file("--csv", csv_path, buf.getvalue())
         print(f"rows      {args.csv}")
     if args.plot:
         from bat_opt.plotting import plot_region
@@ -74,6 +73,6 @@ def run(args) -> int:
         shown = [pl for (pn, _), pl in plans.items() if pn == name and pl.ok]
         t = plans[(name, "discretised")].t_hit
         t = t if np.isfinite(t) else (first.task.hit_time or 0.39)
-        save(plot_region(first, t, plans=shown), args.plot)
+        say(args, save(plot_region(first, t, plans=shown), args.plot))
     return EXIT_OK
 

@@ -3,14 +3,22 @@
 from __future__ import annotations
 
 import sys
-from pathlib import Path
 
 import numpy as np
 
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, as_flag, check_plot_path, fmt_vec, load,
-                                model_args, planner_arg, problem_arg, save)
+from dataclasses import replace
+
+from bat_opt import solve
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_output_path,
+                                check_plot_path, fmt_vec, load, model_args, planner_arg, problem_arg, save, say,
+                                write_file)
+from bat_opt.planners import get_planner
 from bat_opt.trajectory import GENERATORS
-from bat_opt.trajectory.export import FORMATS
+from bat_opt.trajectory.commands import build_commands
+from bat_opt.trajectory.export import FORMATS, render
+
+#: the swing model of (29) a generator can follow, where it follows only one
+SWING_MODEL_OF = {"ruckig": "jerk-limited"}
 
 NAME = "export"
 HELP = "turn a plan into WAM joint commands (rest, swing, hit, follow-through)"
@@ -19,41 +27,47 @@ HELP = "turn a plan into WAM joint commands (rest, swing, hit, follow-through)"
 def add_arguments(p) -> None:
     problem_arg(p)
     planner_arg(p)
-    p.add_argument("--hit-time", type=float, metavar="T", help="plan for this hit time [s] (default: scan)")
+    p.add_argument("--hit-time", type=float, metavar="T",
+                   help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
     p.add_argument("--generator", default="ruckig", choices=tuple(GENERATORS),
-                   help="swing generator (default ruckig: jerk-limited)")
-    p.add_argument("--format", choices=FORMATS, help="default: from --out's extension, else csv")
+                   help="swing generator: ruckig (jerk-limited; plans with --swing-model jerk-limited unless one is "
+                        "chosen), paper (the profile of (27)), toppra (time-optimal under torque limits)")
+    p.add_argument("--format", choices=FORMATS, help="file format (default: from --out's extension, else csv)")
     p.add_argument("--rate", type=float, metavar="HZ", help="control rate (default: [wam] rate, 500 Hz)")
-    p.add_argument("--out", metavar="FILE", help="output file (default: standard output; npz needs a file)")
+    p.add_argument("--out", metavar="FILE", help="output file, written atomically (default: standard output; npz "
+                                                  "needs a file)")
     p.add_argument("--plot", metavar="FILE", help="draw positions, velocities, accelerations and torques")
     model_args(p)
 
 
 def run(args) -> int:
-    from bat_opt import solve
-    from bat_opt.trajectory.commands import build_commands
-    from bat_opt.trajectory.export import render
-
+    """Plan a hit and write its WAM commands (to --out, atomically, or to standard output)."""
     fmt = args.format
-    if args.out:
-        ext = Path(args.out).suffix.lstrip(".").lower()
-        if fmt is None:
-            fmt = ext if ext in ("csv", "json", "npz") else None
-            if fmt is None:
-                raise UsageError(f"--out {args.out}: cannot tell the format from {ext!r}; give --format csv|json|npz")
-        if not Path(args.out).resolve().parent.exists():
-            raise UsageError(f"--out {args.out}: directory does not exist")
+    out = check_output_path("--out", args.out)
+    if out is not None and fmt is None:
+        ext = out.suffix.lstrip(".").lower()
+        if ext not in FORMATS:
+            raise UsageError(f"--out {args.out}: cannot tell the format from {ext or '(no extension)'!r}; give "
+                             f"--format {'|'.join(FORMATS)}")
+        fmt = ext
     fmt = fmt or "csv"
-    if fmt == "npz" and not args.out:
+    if fmt == "npz" and out is None:
         raise UsageError("--format npz: needs --out FILE (binary)")
     if args.rate is not None and not 10 <= args.rate <= 10_000:
         raise UsageError(f"--rate {args.rate}: must be in [10, 10000] Hz")
     problem = load(args)
-    if args.hit_time is not None:
-        problem = as_flag(lambda: problem.with_task(hit_time=args.hit_time), "task", {"hit_time": args.hit_time})
+    planner = get_planner(args.planner)
+    problem = apply_hit_time(args, problem, planner)
     check_plot_path(args.plot)
+    # a generator that follows only one swing model (Ruckig: the jerk-limited (29)) gets plans made
+    # for it, unless the user chose the model explicitly (on the command line or in the file)
+    needed = SWING_MODEL_OF.get(args.generator)
+    chosen = args.swing_model or ("model.swing" in problem.given and problem.model.swing)
+    note = ""
+    if needed and not chosen and problem.model.swing != needed:
+        problem = replace(problem, model=replace(problem.model, swing=needed))
+        note = f"planned with --swing-model {needed}: the {args.generator} swing follows only that model of (29)"
     plan = solve(problem, args.planner)
-    report = sys.stderr if not args.out else sys.stdout
     if not plan.ok:
         print(f"bat-opt: no plan to export ({plan.status.value}): {plan.reason}", file=sys.stderr)
         return EXIT_INFEASIBLE
@@ -62,20 +76,16 @@ def run(args) -> int:
         print(f"bat-opt: no {args.generator} swing for the plan: {cmd.reason}", file=sys.stderr)
         return EXIT_INFEASIBLE
     content = render(problem, plan, cmd, fmt)
-    if args.out:
-        mode = "wb" if isinstance(content, bytes) else "w"
-        try:
-            with open(args.out, mode) as f:
-                f.write(content)
-        except OSError as err:
-            raise UsageError(f"--out {args.out}: cannot write ({err.strerror})") from None
+    if out is not None:
+        write_file("--out", out, content)
     else:
         sys.stdout.write(content)
-    print(_export_summary(problem, plan, cmd, args.out), file=report)
+    summary = _export_summary(problem, plan, cmd, args.out)
+    print(summary + (f"\nnote      {note}" if note else ""), file=sys.stdout if out is not None else sys.stderr)
     if args.plot:
         from bat_opt.plotting import plot_commands
 
-        save(plot_commands(problem, plan, cmd), args.plot)
+        say(args, save(plot_commands(problem, plan, cmd), args.plot))
     return EXIT_OK if cmd.ok else EXIT_INFEASIBLE
 
 

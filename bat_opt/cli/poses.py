@@ -6,8 +6,8 @@ import json
 
 import numpy as np
 
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, as_flag, check_plot_path, load, model_args,
-                                problem_arg, save)
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_PLOT_TIMES, UsageError, as_flag, check_plot_path, load,
+                                model_args, problem_arg, save, say)
 
 NAME = "poses"
 HELP = "list the feasible poses at a hit time (Fig. 5)"
@@ -20,13 +20,21 @@ def add_arguments(p) -> None:
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="draw the Fig. 5-style feasible poses over a range of times")
     p.add_argument("--plot-times", type=float, nargs=3, metavar=("START", "END", "COUNT"),
-                   help="times drawn by --plot (default: 12 times across the reach window)")
+                   help=f"times drawn by --plot, COUNT <= {MAX_PLOT_TIMES} (default: 12 times across the reach window)")
 
 
 def run(args) -> int:
     problem = load(args)
     as_flag(lambda: problem.with_task(hit_time=args.time), "task", {"hit_time": args.time}, {"hit_time": "--time"})  # > tau_p
     check_plot_path(args.plot)
+    if args.plot_times and not args.plot:
+        raise UsageError("--plot-times: applies to --plot only; give --plot FILE")
+    if args.plot_times:
+        t0, t1, n = args.plot_times
+        if not (1 <= n <= MAX_PLOT_TIMES and n == int(n) and t0 <= t1):
+            raise UsageError(f"--plot-times {t0:g} {t1:g} {n:g}: need START <= END and a whole COUNT in "
+                             f"[1, {MAX_PLOT_TIMES}]")
+        as_flag(lambda: problem.with_task(hit_time=t0), "task", {"hit_time": t0}, {"hit_time": "--plot-times START"})
     from bat_opt.candidates import evaluate
 
     st = evaluate(problem, [args.time], branches=("standard", "mirrored"), velocities=False)
@@ -44,16 +52,21 @@ def run(args) -> int:
             seen.add(key)
             poses.append({k: v for k, v in r.items() if k != "v_bn"})
     swing_branch = problem.branch
+    in_branch = sum(r["branch"] == swing_branch for r in poses)
+    other = "mirrored" if swing_branch == "standard" else "standard"
     if args.json:
         print(json.dumps({"problem": problem.name, "time": args.time,
                           "object": {"position": [x, y], "angle": phi},
-                          "swing_branch": swing_branch, "poses": poses,
+                          "swing_branch": swing_branch, "poses_in_swing_branch": in_branch, "poses": poses,
                           "eliminated": {k: int(np.sum(v)) for k, v in st.removed.items()}}, indent=2))
     else:
         print(f"problem   {problem.name}")
         print(f"time      t = {args.time} s: object at ({x:.3f}, {y:.3f}) m, rotation {phi:.3f} rad")
-        print(f"poses     {len(poses)} feasible pose(s) ((16)-(19), (13), (14), joint ranges); "
-              f"the swing runs in the {swing_branch} Theta_2 branch")
+        print(f"poses     {len(poses)} feasible pose(s) ((16)-(19), (13), (14), joint ranges), {in_branch} of them "
+              f"in the {swing_branch} Theta_2 branch the swing runs in")
+        if in_branch < len(poses):
+            print(f"          the {len(poses) - in_branch} {other} pose(s) need the other branch (WAM joint 3 turned "
+                  f"by pi: arm.theta2_branch), so `solve` does not use them")
         if poses:
             print(f"  {'theta1':>8} {'theta2':>8}  {'branch':<9} {'contact x':>9} {'contact y':>9}")
             step = max(1, len(poses) // 40)
@@ -67,12 +80,11 @@ def run(args) -> int:
 
         if args.plot_times:
             t0, t1, n = args.plot_times
-            if not (n >= 1 and n == int(n) and t1 >= t0):
-                raise UsageError(f"--plot-times {t0} {t1} {n}: need START <= END and a whole COUNT >= 1")
             times = np.linspace(t0, t1, int(n))
         else:
             times, window = scan_times(problem)
             times = np.linspace(times[0], times[-1], 12) if len(times) else np.array([args.time])
-        save(plot_poses(problem, times), args.plot)
-    return EXIT_OK if poses else EXIT_INFEASIBLE
+        say(args, save(plot_poses(problem, times), args.plot))
+    # exit 1 when the swing has no pose to reach: the answer solve gives at this time
+    return EXIT_OK if in_branch else EXIT_INFEASIBLE
 

@@ -3,8 +3,13 @@
 from __future__ import annotations
 
 import json
+import sys
+from dataclasses import replace
 
-from bat_opt.cli.common import EXIT_OK, UsageError, check_plot_path, planner_arg, problem_arg, save
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_plot_path,
+                                planner_arg, problem_arg, save, say, seed_arg)
+from bat_opt.plan import json_value
+from bat_opt.sim.world import nominal_hit_point
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import default_problem, load_problem
 
@@ -14,11 +19,14 @@ HELP = "closed-loop batting: camera, Kalman filter, Algorithm 1 (Table II)"
 
 def add_arguments(p) -> None:
     problem_arg(p)
-    p.add_argument("--throws", type=int, default=100, metavar="N", help="hand throws around the problem's throw")
-    p.add_argument("--seed", type=int, default=0, metavar="S")
-    planner_arg(p)
-    p.add_argument("--mode", default="both", choices=("plan-once", "replan", "both"))
-    p.add_argument("--jobs", type=int, default=1, metavar="J", help="processes")
+    p.add_argument("--throws", type=bounded_int("--throws", 1, MAX_THROWS), default=100, metavar="N",
+                   help=f"hand throws around the problem's throw (N <= {MAX_THROWS})")
+    seed_arg(p)
+    planner_arg(p, "planner of each frame: one that can spread its scan over camera frames ("
+                   + ", ".join(n for n in planner_names() if n in ("discretised", "nlp")) + ", ...)")
+    p.add_argument("--mode", default="both", choices=("plan-once", "replan", "both"),
+                   help="plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
+    p.add_argument("--jobs", type=bounded_int("--jobs", 1, 64), default=1, metavar="J", help="worker processes")
     p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
     p.add_argument("--drop", type=float, default=0.0, metavar="P", help="probability that a camera frame is dropped")
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -28,10 +36,6 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     from bat_opt.sim.closed_loop import LoopSettings, format_summary, simulate, summarize
 
-    if args.throws < 1:
-        raise UsageError(f"--throws {args.throws}: must be >= 1")
-    if not 1 <= args.jobs <= 64:
-        raise UsageError(f"--jobs {args.jobs}: must be in [1, 64]")
     if not 0.0 <= args.drop < 1.0:
         raise UsageError(f"--drop {args.drop}: must be in [0, 1)")
     closed_loop_planners = [n for n in planner_names() if get_planner(n).incremental_scan]
@@ -41,17 +45,18 @@ def run(args) -> int:
     check_plot_path(args.plot)
     problem = load_problem(args.problem) if args.problem else default_problem()
     if problem.task.hit_time is not None:
-        from dataclasses import replace
-
         problem = replace(problem, task=replace(problem.task, hit_time=None))  # the loop chooses
+    try:
+        nominal_hit_point(problem)
+    except ValueError as e:   # the throw never comes within reach: no hit region to throw at
+        print(f"bat-opt: nothing to simulate: {e}", file=sys.stderr)
+        return EXIT_INFEASIBLE
     modes = ("plan-once", "replan") if args.mode == "both" else (args.mode,)
     summaries, results = [], {}
     for mode in modes:
         settings = (LoopSettings.noiseless if args.noiseless else LoopSettings)(mode=mode, planner=args.planner)
         if args.drop:
-            from dataclasses import replace as _r
-
-            settings = _r(settings, camera=_r(settings.camera, drop_probability=args.drop))
+            settings = replace(settings, camera=replace(settings.camera, drop_probability=args.drop))
         out, hand = simulate(problem, args.throws, args.seed, settings, jobs=args.jobs)
         results[mode] = out
         summaries.append(summarize(out, f"{args.planner}, {mode}"))
@@ -59,8 +64,8 @@ def run(args) -> int:
     if args.json:
         from bat_opt.sim.closed_loop import PAPER_TABLE_II
 
-        print(json.dumps({"problem": problem.name, "seed": args.seed, "summaries": summaries,
-                          "paper_table_ii": PAPER_TABLE_II.get(key)}, indent=2, default=float))
+        print(json.dumps(json_value({"problem": problem.name, "seed": args.seed, "summaries": summaries,
+                                     "paper_table_ii": PAPER_TABLE_II.get(key)}), indent=2))
     else:
         print(f"problem   {problem.name}: {args.throws} throws, seed {args.seed}, planner {args.planner}"
               + (" (noiseless)" if args.noiseless else ""))
@@ -68,6 +73,6 @@ def run(args) -> int:
     if args.plot:
         from bat_opt.plotting import plot_simulation
 
-        save(plot_simulation(problem, results, hand), args.plot)
+        say(args, save(plot_simulation(problem, results, hand), args.plot))
     return EXIT_OK
 

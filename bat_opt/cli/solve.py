@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import json
 
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, as_flag, check_plot_path, fmt_vec, load, model_args,
-                                planner_arg, problem_arg, save)
+from bat_opt import solve
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_plot_path, fmt_vec, load,
+                                model_args, planner_arg, problem_arg, save, say)
+from bat_opt.planners import get_planner
 from bat_opt.problem import POLICIES
 
 NAME = "solve"
@@ -15,8 +17,9 @@ HELP = "plan one hit and re-simulate it"
 def add_arguments(p) -> None:
     problem_arg(p)
     planner_arg(p)
-    p.add_argument("--hit-time", type=float, metavar="T", help="plan for this hit time [s] (default: scan)")
-    p.add_argument("--policy", choices=POLICIES, help="scan policy (default: the problem's, 'earliest')")
+    p.add_argument("--hit-time", type=float, metavar="T",
+                   help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
+    p.add_argument("--policy", choices=POLICIES, help="scan policy (default: [planner] policy, earliest)")
     model_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="draw the batting configuration (Figs. 6b, 7)")
@@ -51,23 +54,22 @@ def _human(problem, plan) -> str:
 
 
 def run(args) -> int:
+    """Plan one hit, print it (a summary or --json), and draw it with --plot."""
     problem = load(args)
-    if args.hit_time is not None:
-        problem = as_flag(lambda: problem.with_task(hit_time=args.hit_time), "task", {"hit_time": args.hit_time})
+    planner = get_planner(args.planner)
+    problem = apply_hit_time(args, problem, planner)
+    fixed = getattr(planner, "policy", None)
+    if args.policy and (fixed and args.policy != fixed or not (planner.fixed_time or "policy" in planner.Options.__dataclass_fields__)):
+        raise UsageError(f"--policy {args.policy}: does not apply to --planner {args.planner}"
+                         + (f", whose scan policy is {fixed}" if fixed else ", which does not scan hit times"))
     check_plot_path(args.plot)
-    from bat_opt import solve
-
     plan = solve(problem, args.planner)
     if args.json:
-        d = {"problem": problem.name, **plan.to_dict()}
-        print(json.dumps(d, indent=2))
+        print(json.dumps({"problem": problem.name, **plan.to_dict()}, indent=2))
     else:
         print(_human(problem, plan))
     if args.plot:
         from bat_opt.plotting import plot_batting
 
-        save(plot_batting(problem, plan), args.plot)
-        if not args.json:
-            print(f"plot      {args.plot}")
+        say(args, save(plot_batting(problem, plan), args.plot))
     return EXIT_OK if plan.ok else EXIT_INFEASIBLE
-

@@ -30,7 +30,8 @@ def _reason(removed_total: dict, contacts_total: int, status: Status) -> str:
     head = {
         Status.UNREACHABLE: "no sampled contact with n_x > 0 is within reach (19)",
         Status.TASK_CONDITION: "no reachable contact satisfies the task conditions (13), (14)",
-        Status.JOINT_RANGE: "no contact has an arm pose inside the joint ranges with the contact on the bat (18)",
+        Status.JOINT_RANGE: "no contact has an arm pose inside the joint ranges with the contact on the bat (18), "
+                            "in the Theta_2 branch the swing runs in",
         Status.NO_FEASIBLE_VELOCITY: "feasible poses exist, but no theta1_dot satisfies (26), (31) and Omega",
         Status.FOLLOW_THROUGH: "feasible states exist, but after none of them can the arm brake to rest inside Theta",
     }[status]
