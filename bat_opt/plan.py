@@ -16,6 +16,9 @@ import numpy as np
 
 
 class Status(enum.Enum):
+    """A plan's outcome: OK, or why it has no (valid) hit."""
+
+    #: a feasible hit was found (and passed its checks)
     OK = "ok"
     #: the object never comes within reach of the bat (or is out of reach at the hit time)
     OUT_OF_REACH = "out_of_reach"
@@ -38,6 +41,7 @@ class Status(enum.Enum):
 
     @property
     def ok(self) -> bool:
+        """Whether this is Status.OK."""
         return self is Status.OK
 
 
@@ -62,12 +66,15 @@ def json_value(v):
 
 @dataclass(frozen=True)
 class Plan:
+    """A planner's answer: the hit state x = (theta1, theta2, theta1_dot, theta2_dot) at t_hit
+    with its swing timing, contact and predicted outcome, or a status and a reason (SI units)."""
+
     status: Status
-    planner: str
-    impact_model: str
-    energy_model: str
-    reason: str = ""
-    t_hit: float = math.nan
+    planner: str                #: the registered name of the planner that made it
+    impact_model: str           #: "rigid" or "paper" (bat_opt.model.impact.IMPACT_MODELS)
+    energy_model: str           #: "rigid" or "paper" (bat_opt.model.arm.ENERGY_MODELS)
+    reason: str = ""            #: why there is no hit (empty when ok)
+    t_hit: float = math.nan     #: hit time tau_max after planning starts [s]
     theta: tuple[float, float] = (math.nan, math.nan)          #: joint angles at the hit [rad]
     theta_dot: tuple[float, float] = (math.nan, math.nan)      #: joint rates at the hit [rad/s]
     tau: float = math.nan       #: swing duration [s], (27)
@@ -82,10 +89,10 @@ class Plan:
     flight_time: float = math.nan   #: hit to closest approach to the target [s]
     target_error: float = math.nan  #: re-simulated miss distance of the centre [m]
     eta: tuple[float, float] = (math.nan, math.nan)  #: [eta_a, eta_b] holding theta1_dot
-    solve_time_s: float = math.nan
+    solve_time_s: float = math.nan   #: wall time of the solve [s]
     eliminated: dict = field(default_factory=dict)   #: condition -> candidates it removed
     feasible_states: int = 0        #: states with a feasible theta1_dot at t_hit
-    hit_times_scanned: int = 0
+    hit_times_scanned: int = 0      #: hit times tried by the scan
     solver_status: str = ""         #: the numerical solver's own status (NLPs)
     iterations: int = 0             #: solver iterations of the chosen start (NLPs)
     starts: int = 0                 #: multi-start: solves run (NLPs)
@@ -95,6 +102,7 @@ class Plan:
 
     @property
     def ok(self) -> bool:
+        """Whether the plan has a feasible hit (status OK)."""
         return self.status.ok
 
     def to_dict(self) -> dict:

@@ -1,5 +1,11 @@
 """Physics is proven, not asserted: re-simulate a plan and check every constraint.
 
+The re-simulation follows the paper's chain for the arm state alone: the bat line and its
+contact with the object's support point (Sec. III-A, (16)-(18)), the batting velocity (24),
+the impulse (8) with the problem's W (the exact rigid one of docs/model.md, sec. 5, or the
+printed one of Sec. III-C), the velocity jump (1)-(2), and the free flight (11) to the target. The checks are (14), (18), the
+ranges Theta_1, Theta_2 and the swing constraints (26)-(31).
+
 :func:`resimulate` starts from the arm state alone (theta, theta_dot at t_hit), finds where the
 bat touches the object from the geometry, applies the impact in the chosen model and flies the
 object freely to its closest approach to the target. :func:`check_plan` evaluates every range
@@ -24,14 +30,16 @@ from bat_opt.model.swing import swing_residuals
 
 @dataclass(frozen=True)
 class Resimulation:
-    contact_point: tuple[float, float]
-    contact_normal: tuple[float, float]
+    """What :func:`resimulate` found at the hit, in SI units."""
+
+    contact_point: tuple[float, float]    #: p, the object's boundary point nearest the bat line [m]
+    contact_normal: tuple[float, float]   #: n, the bat line's unit normal towards the object
     a: float                      #: distance of the contact from J2 along the bat [m]
     gap: float                    #: signed distance of the object's boundary from the bat line [m]
     v_n: float                    #: pre-impact normal contact velocity (< 0: approaching) [m/s]
     impulse: float                #: I_r [N s]
-    velocity_after: tuple[float, float]
-    angular_velocity_after: float
+    velocity_after: tuple[float, float]   #: V_o^+ [m/s]
+    angular_velocity_after: float         #: omega_o^+ [rad/s]
     flight_time: float            #: hit to closest approach [s]
     target_error: float           #: closest approach of the centre to the target [m]
 
@@ -64,6 +72,26 @@ def _effective_nWn(arm, th1, th2, a, nx, ny, m_o, sigma_o, rx, ry, model):
 
 
 def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
+    """The hit of the arm state (theta, theta_dot) at t_hit, from the geometry alone.
+
+    Parameters
+    ----------
+    problem : bat_opt.problem.Problem
+        Its flight gives the object's state at t_hit; its object, restitution e, impact model,
+        target and gravity are used.
+    t_hit : float
+        Hit time [s] (planning time).
+    theta, theta_dot : pair of float
+        Joint angles [rad] and rates [rad/s] of the arm at the hit.
+
+    Returns
+    -------
+    Resimulation
+        The contact is the object's support point along the bat line's normal towards the
+        object (n, so that the bat pushes along +n); the impulse is (8) with the problem's W when
+        the contact approaches (v_n < 0), else 0; the object then flies drag-free to its closest
+        approach to the target.
+    """
     P, arm = problem, problem.arm
     x, y, Vx, Vy, phi, w = (float(v) for v in P.flight.at(t_hit))
     th1, th2 = theta
@@ -88,7 +116,12 @@ def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
 
 
 def check_plan(problem, plan: Plan, sim: Resimulation | None = None) -> dict:
-    """Every constraint of a hit state: name -> violation (>= 0; 0 when satisfied)."""
+    """Every constraint of a hit state: name -> violation (>= 0, in the constraint's own unit:
+    rad, rad/s, s or m).
+
+    Swing and range constraints are 0 when satisfied; "contact gap", "same contact" and
+    "target error" are distances [m] that :func:`verify_plan` holds to their tolerances. ``sim``
+    is the plan's :func:`resimulate` result (computed if None)."""
     P, arm = problem, problem.arm
     th1, th2 = plan.theta
     th1d, th2d = plan.theta_dot

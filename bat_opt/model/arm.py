@@ -57,11 +57,17 @@ class Arm:
     torque: tuple[float, float] = (60.0, 30.0)
 
     def theta2_limits(self, branch: str) -> tuple[float, float]:
+        """Theta_2 as (lo, hi) [rad] for ``branch``: theta2_range for "standard", its negation
+        (-hi, -lo) for "mirrored"."""
         lo, hi = self.theta2_range
         return (lo, hi) if branch == "standard" else (-hi, -lo)
 
     def branch_for(self, theta2: float) -> str | None:
-        """The Theta_2 branch for a pose (the one named by theta2_branch unless 'auto')."""
+        """The Theta_2 branch ("standard" or "mirrored") for a pose with theta2 [rad].
+
+        The branch named by theta2_branch unless that is "auto"; then the first branch whose
+        range contains theta2 (standard first), or None if neither does.
+        """
         if self.theta2_branch != "auto":
             return self.theta2_branch
         for b in ("standard", "mirrored"):
@@ -93,22 +99,26 @@ class Arm:
 # --- forward kinematics, (15) ----------------------------------------------------------------
 
 def link_dirs(theta1, theta2):
-    """Unit vectors l1_hat, l2_hat of (15), as ((l1x, l1y), (l2x, l2y))."""
+    """Unit vectors l1_hat, l2_hat of (15) for joint angles theta1, theta2 [rad], as
+    ((l1x, l1y), (l2x, l2y)); l2_hat is at the absolute angle theta1 + theta2."""
     o = ops(theta1, theta2)
     t12 = theta1 + theta2
     return (o.cos(theta1), o.sin(theta1)), (o.cos(t12), o.sin(t12))
 
 
 def bat_point(arm: Arm, theta1, theta2, a):
-    """The point at distance a from J2 along link 2: l1 l1_hat + a l2_hat."""
+    """The point (x, y) [m] at distance a [m] from J2 along link 2, l1 l1_hat + a l2_hat, for
+    joint angles theta1, theta2 [rad] (J1 at the origin)."""
     (c1, s1), (c12, s12) = link_dirs(theta1, theta2)
     return arm.l1 * c1 + a * c12, arm.l1 * s1 + a * s12
 
 
 def contact_jacobian_n(arm: Arm, theta1, theta2, a, nx, ny):
-    """g = J^T n, with J the Jacobian of the bat point at distance a (24).
+    """g = J^T n, with J the Jacobian of the bat point at distance a [m] from J2 (24).
 
-    v_bn = n^T v_b = g1 theta1_dot + g2 theta2_dot.
+    Takes the joint angles theta1, theta2 [rad] and the unit contact normal (nx, ny); returns
+    (g1, g2) [m] (per rad), so that v_bn = n^T v_b = g1 theta1_dot + g2 theta2_dot [m/s]:
+    g1 = l1 n^T l1_perp + a n^T l2_perp, g2 = a n^T l2_perp.
     """
     (c1, s1), (c12, s12) = link_dirs(theta1, theta2)
     # l_perp = (-l_y, l_x)
@@ -122,8 +132,9 @@ def contact_jacobian_n(arm: Arm, theta1, theta2, a, nx, ny):
 def ik_residuals(arm: Arm, theta1, theta2, px, py, nx, ny):
     """Residuals of (16) and (17) and the bat distance a of (18) for a pose and a contact.
 
-    Returns (n^T l2_hat, n^T (p - l1 l1_hat), a); a pose touches the contact iff the first two
-    vanish and l2 < a <= l2 + lb.
+    Takes the pose theta1, theta2 [rad], the contact point p = (px, py) [m] and the unit normal
+    (nx, ny). Returns (n^T l2_hat [-], n^T (p - l1 l1_hat) [m], a [m]); a pose touches the
+    contact iff the first two vanish and l2 < a <= l2 + lb.
     """
     (c1, s1), (c12, s12) = link_dirs(theta1, theta2)
     rx, ry = px - arm.l1 * c1, py - arm.l1 * s1
@@ -133,9 +144,12 @@ def ik_residuals(arm: Arm, theta1, theta2, px, py, nx, ny):
 def inverse_kinematics(arm: Arm, px, py, nx, ny, theta2_lo, theta2_hi):
     """Both arm configurations (20) touching contact p with normal n (numpy, vectorised).
 
-    Returns theta1, theta2, a, each of shape (..., 2) for the two signs of (20), with NaN where a
+    Takes the contact point (px, py) [m] and unit normal (nx, ny), arrays of one shape (...),
+    and the Theta_2 range [theta2_lo, theta2_hi] [rad] of the branch. Returns theta1, theta2
+    [rad] and a [m], each of shape (..., 2) for the two signs of (20), with NaN where a
     configuration violates (19), leaves Theta_1 or [theta2_lo, theta2_hi], or misses the bat
-    (18). Also returns a dict of boolean masks (..., 2) saying which condition failed first.
+    (18). Also returns a dict of boolean masks (..., 2) saying which condition failed first
+    ("reach", "theta1_range", "bat_length", "theta2_range").
     """
     px, py, nx, ny = (np.asarray(v, dtype=float)[..., None] for v in (px, py, nx, ny))
     alpha = np.arctan2(ny, nx)
@@ -170,7 +184,8 @@ ENERGY_MODELS = ("rigid", "paper")
 
 
 def mass_matrix(arm: Arm, theta2, model: str = "rigid"):
-    """Joint-space mass matrix (M11, M12, M22) so that T = 1/2 qdot^T M qdot.
+    """Joint-space mass matrix (M11, M12, M22) [kg m^2] at theta2 [rad], so that
+    T = 1/2 qdot^T M qdot with qdot = (theta1_dot, theta2_dot).
 
     ``rigid``: the exact two-link matrix with link 2 and the bat lumped about J2.
     ``paper``: the matrix of the printed T_1 + T_2 + T_b, whose link-2 and bat terms use
@@ -187,28 +202,50 @@ def mass_matrix(arm: Arm, theta2, model: str = "rigid"):
 
 
 def potential_energy(arm: Arm, theta1, theta2, g: float = GRAVITY):
-    """U_1 + U_2 + U_b, zero at the height of J1 [J]."""
+    """Potential energy U_1 + U_2 + U_b [J] at theta1, theta2 [rad] under gravity g [m/s^2],
+    zero at the height of J1 (paper footnote 5)."""
     o = ops(theta1, theta2)
     return g * ((arm.m1 * arm.d1 + arm._m2b * arm.l1) * o.sin(theta1) + arm._h2b * o.sin(theta1 + theta2))
 
 
 def kinetic_energy(arm: Arm, theta2, theta1_dot, theta2_dot, model: str = "rigid"):
+    """Kinetic energy T = 1/2 qdot^T M(theta2) qdot of the arm and bat [J] (Sec. III-E).
+
+    Parameters
+    ----------
+    arm : Arm
+    theta2 : float or array or CasADi symbol
+        Elbow angle [rad] (M depends on it only).
+    theta1_dot, theta2_dot : float or array or CasADi symbol
+        Joint rates [rad/s].
+    model : str
+        ``"rigid"`` or ``"paper"``: which :func:`mass_matrix`.
+
+    Returns
+    -------
+    T : same type as the inputs
+        [J].
+    """
     M11, M12, M22 = mass_matrix(arm, theta2, model)
     return 0.5 * (M11 * theta1_dot**2 + 2.0 * M12 * theta1_dot * theta2_dot + M22 * theta2_dot**2)
 
 
 def energy(arm: Arm, theta1, theta2, theta1_dot, theta2_dot, model: str = "rigid", g: float = GRAVITY):
-    """Total mechanical energy E of the arm and bat (Sec. III-E) [J]."""
+    """Total mechanical energy E = T + U of the arm and bat (Sec. III-E) [J], for the joint
+    angles theta1, theta2 [rad] and rates theta1_dot, theta2_dot [rad/s]; ``model`` selects the
+    kinetic energy (:func:`mass_matrix`), g [m/s^2] the potential one."""
     return kinetic_energy(arm, theta2, theta1_dot, theta2_dot, model) + potential_energy(arm, theta1, theta2, g)
 
 
 def eta_c(arm: Arm, theta2, lam1, lam2, model: str = "rigid"):
-    """Minimiser of E over theta1_dot along theta2_dot = lam1 + lam2 theta1_dot (Sec. III-E).
+    """Minimiser eta_c [rad/s] of E over theta1_dot along theta2_dot = lam1 + lam2 theta1_dot
+    (Sec. III-E), at elbow angle theta2 [rad], with lam1 [rad/s] and lam2 [-] of
+    :func:`bat_opt.model.swing.lambdas`.
 
     With qdot = u theta1_dot + w, u = (1, lam2), w = (0, lam1), E is a convex quadratic in
     theta1_dot with minimiser -u^T M w / u^T M u. For ``paper`` this is the exact minimiser of the
     printed energy; the printed eta_c formula substitutes sigma_b-bar for sigma_b, which the
-    printed T_b does not (see README, "Models").
+    printed T_b does not (docs/model.md, sec. 4).
     """
     M11, M12, M22 = mass_matrix(arm, theta2, model)
     uMw = (M12 + lam2 * M22) * lam1
@@ -221,7 +258,8 @@ def eta_c(arm: Arm, theta2, lam1, lam2, model: str = "rigid"):
 def inverse_dynamics(arm: Arm, theta1, theta2, theta1_dot, theta2_dot, theta1_ddot, theta2_ddot,
                      g: float = GRAVITY):
     """Joint torques (tau_1, tau_2) = M(q) qddot + C(q, qdot) qdot + G(q) of the rigid two-link
-    model (link 2 and the bat one body about J2, gravity along -y in the arm's plane) [N m].
+    model (link 2 and the bat one body about J2, gravity along -y in the arm's plane) [N m],
+    for angles [rad], rates [rad/s] and accelerations [rad/s^2] of both joints and g [m/s^2].
 
     M is :func:`mass_matrix` ("rigid"); C and G follow from the same T and U by Lagrange's
     equations: with K = (m2 d2 + mb db) l1, C qdot = (-K sin theta2 (2 theta1_dot theta2_dot +
@@ -239,16 +277,18 @@ def inverse_dynamics(arm: Arm, theta1, theta2, theta1_dot, theta2_dot, theta1_dd
 
 
 def point_velocity(arm: Arm, theta1, theta2, theta1_dot, theta2_dot, a):
-    """Velocity of the point at distance a from J2 along link 2 (a = 0: the elbow J2;
-    a = l2 + lb: the bat's tip), (24) [m/s]."""
+    """Velocity (vx, vy) [m/s] of the point at distance a [m] from J2 along link 2 (a = 0: the
+    elbow J2; a = l2 + lb: the bat's tip), (24), for angles [rad] and rates [rad/s]."""
     (c1, s1), (c12, s12) = link_dirs(theta1, theta2)
     w12 = theta1_dot + theta2_dot
     return -arm.l1 * s1 * theta1_dot - a * s12 * w12, arm.l1 * c1 * theta1_dot + a * c12 * w12
 
 
 def joint_velocity_after(arm: Arm, theta1, theta2, theta1_dot, theta2_dot, a, nx, ny, impulse):
-    """Joint rates just after the bat receives the impulse -I n at distance a from J2:
-    qdot+ = qdot- - M^-1 J^T n I (rigid model, as in the impact's J M^-1 J^T)."""
+    """Joint rates (theta1_dot+, theta2_dot+) [rad/s] just after the bat receives the impulse
+    -I n (``impulse`` = I [N s], unit normal (nx, ny)) at distance a [m] from J2, from the pre-impact
+    pose [rad] and rates [rad/s]: qdot+ = qdot- - M^-1 J^T n I (rigid model, as in the impact's
+    J M^-1 J^T; docs/model.md, sec. 5)."""
     g1, g2 = contact_jacobian_n(arm, theta1, theta2, a, nx, ny)
     M11, M12, M22 = mass_matrix(arm, theta2, "rigid")
     det = M11 * M22 - M12 * M12

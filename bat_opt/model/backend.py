@@ -59,6 +59,7 @@ def cross(ax, ay, bx, by):
 
 
 def dot(ax, ay, bx, by):
+    """Planar dot product a^T b = a_x b_x + a_y b_y of vectors given as components."""
     return ax * bx + ay * by
 
 
@@ -68,14 +69,15 @@ def perp(vx, vy):
 
 
 def rotate(angle, vx, vy):
-    """R(angle) v."""
+    """R(angle) v: (vx, vy) rotated counter-clockwise by ``angle`` [rad]."""
     o = ops(angle, vx, vy)
     c, s = o.cos(angle), o.sin(angle)
     return c * vx - s * vy, s * vx + c * vy
 
 
 def wrap_into(angle, lo, hi):
-    """The representative of ``angle`` modulo 2 pi in [lo, hi], or NaN if there is none.
+    """The representative of ``angle`` [rad] modulo 2 pi in [lo, hi] [rad], or NaN if there is
+    none (numpy, elementwise).
 
     Joint ranges are shorter than 2 pi, so the representative is unique when it exists.
     """

@@ -130,7 +130,7 @@ def drag_for(shape, mass: float, thickness: float | None = None, density: float 
 
 
 def drag_k(drag: Drag | None, mass: float) -> float:
-    """k of ``drag`` for ``mass`` (0 for no drag)."""
+    """k = rho C_d A / (2 m) [1/m] of ``drag`` for ``mass`` [kg] (0 for ``drag`` None)."""
     return 0.0 if drag is None else drag.k(mass)
 
 
@@ -140,7 +140,8 @@ def drag_k(drag: Drag | None, mass: float) -> float:
 TINY_SPEED = 1e-300
 
 def drag_acceleration(vx, vy, k, g, sqrt=np.sqrt, jacobian=False):
-    """dv/dt = -k|v|v - (0, g) and, if asked, D = d(dv/dt)/dv as (d11, d12, d22) (symmetric):
+    """dv/dt = -k|v|v - (0, g) [m/s^2] for the velocity (vx, vy) [m/s], k [1/m] and g [m/s^2],
+    and, if asked, D = d(dv/dt)/dv [1/s] as (d11, d12, d22) (symmetric):
     the one source of the drag model (flight_derivative, flight_jacobian, the solve_ivp
     right-hand side and the filter's RK4 all call it).
 
@@ -154,11 +155,12 @@ def drag_acceleration(vx, vy, k, g, sqrt=np.sqrt, jacobian=False):
 
 
 def flight_derivative(state, k: float, g: float = GRAVITY):
-    """d/dt (x, y, vx, vy, angle, omega) = (vx, vy, -k |v| vx, -g - k |v| vy, omega, 0).
+    """d/dt (x, y, vx, vy, angle, omega) = (vx, vy, -k |v| vx, -g - k |v| vy, omega, 0), in SI
+    units, for the drag constant k [1/m] and g [m/s^2].
 
     Vectorised over leading axes of ``state`` (..., 6). Constant spin: the aerodynamic torque
     on the paper's objects changes omega by well under 1 % per second of flight (a disc spinning
-    in air, C_m ~ 3.87 / sqrt(Re_omega)), so the issue's constant spin is kept.
+    in air, C_m ~ 3.87 / sqrt(Re_omega)), so the spin is kept constant.
     """
     s = np.asarray(state, dtype=float)
     vx, vy, w = s[..., 2], s[..., 3], s[..., 5]
@@ -167,7 +169,8 @@ def flight_derivative(state, k: float, g: float = GRAVITY):
 
 
 def flight_jacobian(state, k: float):
-    """d f / d state of :func:`flight_derivative`, shape (..., 6, 6), for an EKF.
+    """d f / d state of :func:`flight_derivative` for drag constant k [1/m], shape (..., 6, 6),
+    for an EKF.
 
     The drag block is d(-k |v| v)/dv = -k (|v| I + v v^T / |v|) (-k |v| I at v = 0).
     """
@@ -187,6 +190,8 @@ def _rhs(k: float, g: float):
 
 
 def as_state(state0) -> np.ndarray:
+    """``state0`` as a float array of shape (6,), (x, y, vx, vy, angle, omega) [SI]; raises
+    ValueError unless it is 6 finite numbers."""
     s = np.asarray(state0, dtype=float).reshape(-1)
     if s.shape != (6,) or not np.all(np.isfinite(s)):
         raise ValueError(f"state = {state0!r}: must be 6 finite numbers (x, y, vx, vy, angle, omega)")
@@ -238,24 +243,29 @@ class DragFlight:
 
     @property
     def k(self) -> float:
+        """Drag constant k = rho C_d A / (2 m) of this flight [1/m] (0 without drag)."""
         return drag_k(self.drag, self.mass)
 
     def states(self, t) -> np.ndarray:
-        """States at time(s) t as an array of shape t.shape + (6,)."""
+        """States (x, y, vx, vy, angle, omega) [SI] at time(s) t [s] as an array of shape
+        t.shape + (6,)."""
         t = np.asarray(t, dtype=float)
         if self.k == 0.0:
             return np.stack(flight_state(*self.state0, self.g, t - self.t0), axis=-1)
         return simulate_flight(self.state0, t, self.mass, self.drag, self.g, self.t0)
 
     def at(self, t):
+        """The true state at times t [s] (any array shape) as the tuple (x, y, vx, vy, angle,
+        omega) [m, m, m/s, m/s, rad, rad/s]: the closed form without drag, solve_ivp with it."""
         s = self.states(t)
         return tuple(s[..., i] for i in range(6))
 
 
 def cross_vertical(state0, x_line: float, mass: float, drag: Drag | None, g: float = GRAVITY,
                    t0: float = 0.0, horizon: float = FLIGHT_HORIZON):
-    """(t, state) where the flight from ``state0`` at ``t0`` first reaches the vertical line
-    x = ``x_line``, or None if it does not within ``horizon`` seconds.
+    """(t [s], state (6,) [SI]) where the flight from ``state0`` at ``t0`` [s] (mass [kg], drag,
+    g [m/s^2]) first reaches the vertical line x = ``x_line`` [m], or None if it does not within
+    ``horizon`` seconds.
 
     Drag never reverses vx, so the line is reached only if it lies ahead; without drag the
     crossing is the closed form t = (x_line - x) / vx.
@@ -287,7 +297,8 @@ def cross_vertical(state0, x_line: float, mass: float, drag: Drag | None, g: flo
 
 def closest_approach_to(state0, point, mass: float, drag: Drag | None, g: float = GRAVITY,
                         t0: float = 0.0, horizon: float = FLIGHT_HORIZON):
-    """(t, distance): the closest approach for t >= t0 of the centre to ``point``.
+    """(t [s], distance [m]): the closest approach for t >= t0 of the centre, flying from
+    ``state0`` at ``t0`` (mass [kg], drag, g [m/s^2]), to ``point`` (x, y) [m].
 
     Without drag: :func:`bat_opt.model.flight.closest_approach` (the same numbers resimulate gives).
     With drag: the minima of |p - d| are the events (p - d) . v = 0 crossing upwards; the
@@ -323,7 +334,7 @@ def propagate(state, dt: float, n: int, mass: float, drag: Drag | None, g: float
 
     Vectorised over a batch of states (..., 6); returns shape (n + 1, ..., 6), the first entry
     the input. One step per camera frame (dt = 1/150 s) keeps the position within 1e-7 m of the
-    solve_ivp truth over a 1 s ping-pong flight (tests/test_world.py).
+    solve_ivp truth over a 1 s ping-pong flight (tests/model/test_drag.py).
     """
     k = drag_k(drag, mass)
     s = np.asarray(state, dtype=float)
@@ -350,13 +361,15 @@ def _dx(d, x):
 
 
 def matmul2(a, b):
-    """2x2 product A B of (a11, a12, a21, a22) tuples."""
+    """2x2 product A B of matrices given as row-major (a11, a12, a21, a22) tuples."""
     return (a[0] * b[0] + a[1] * b[2], a[0] * b[1] + a[1] * b[3],
             a[2] * b[0] + a[3] * b[2], a[2] * b[1] + a[3] * b[3])
 
 
 def rk4_step(px, py, vx, vy, h, k, g, sqrt, jacobian):
-    """One classical RK4 step of length h of the translational flight.
+    """One classical RK4 step of length h [s] of the translational flight from position
+    (px, py) [m] and velocity (vx, vy) [m/s], with drag constant k [1/m] and g [m/s^2]; ``sqrt``
+    is math.sqrt (floats) or np.sqrt (arrays), ``jacobian`` whether to return the derivatives.
 
     Returns ((px, py, vx, vy), (B, C)) where d(p_new)/dv = B and d(v_new)/dv = C are the exact
     derivatives of this step (d(p_new)/dp = I, d(v_new)/dp = 0), or (state, None)."""

@@ -1,6 +1,7 @@
 """The object's free flight: the :class:`Flight` protocol, the drag-free flight, the reach window.
 
-The paper's planner assumes a drag-free flight under gravity (Sec. III); the simulated truth
+The paper's planner assumes a drag-free flight under gravity (Sec. II-C, eq. (11): the centre
+moves as o + V t - (0, g t^2 / 2), the spin is constant); the simulated truth
 and the Kalman filter's predictions add air drag (:mod:`bat_opt.model.drag`). Every flight
 answers ``at(t)`` with the state (x, y, vx, vy, angle, omega) in the frame of docs/model.md,
 sec. 1 (J1 at the origin, x towards the target, y up; SI units), and :func:`reach_window`
@@ -36,12 +37,14 @@ class Flight(Protocol):
     horizon: float
 
     def at(self, t):
+        """State (x, y, vx, vy, angle, omega) [m, m, m/s, m/s, rad, rad/s] at times t [s]."""
         ...
 
 
 def flight_state(x0, y0, vx0, vy0, angle0, omega0, g, t):
-    """(x, y, vx, vy, angle, omega) at time t of a drag-free flight from the state at t = 0
-    (numpy or CasADi: the free-time NLP makes t a decision variable)."""
+    """(x, y, vx, vy, angle, omega) [m, m, m/s, m/s, rad, rad/s] at time t [s] of a drag-free
+    flight (11) under gravity g [m/s^2] from the state (x0, y0, vx0, vy0, angle0, omega0) at
+    t = 0 (numpy or CasADi: the free-time NLP makes t a decision variable)."""
     return (x0 + vx0 * t, y0 + vy0 * t - 0.5 * g * t * t, vx0 + 0.0 * t, vy0 - g * t,
             angle0 + omega0 * t, omega0 + 0.0 * t)
 
@@ -73,14 +76,16 @@ class FreeFlight:
         return (*self.position, *self.velocity, self.angle, self.angular_velocity)
 
     def at(self, t):
+        """The closed form (11) (:func:`flight_state`) at times t [s] (any array shape): the tuple
+        (x, y, vx, vy, angle, omega) [m, m, m/s, m/s, rad, rad/s]."""
         (x0, y0), (vx0, vy0) = self.position, self.velocity
         return flight_state(x0, y0, vx0, vy0, self.angle, self.angular_velocity, self.g,
                             np.asarray(t, dtype=float))
 
 
 def reach_window(flight, radius: float, horizon: float = 10.0, dt: float = REACH_STEP):
-    """(t_in, t_out): the first and last time t >= 0 at which the centre of ``flight`` is within
-    ``radius`` of J1, or None if it never is.
+    """(t_in, t_out) [s]: the first and last time t >= 0 at which the centre of ``flight`` is
+    within ``radius`` [m] of J1, or None if it never is (``horizon``, ``dt`` [s]).
 
     The flight is sampled every ``dt`` until it is below -radius and falling (under gravity,
     with or without drag, it can never come back), or until ``horizon`` or the flight's own
@@ -122,8 +127,8 @@ def reach_window(flight, radius: float, horizon: float = 10.0, dt: float = REACH
 
 
 def closest_approach(ox, oy, Vx, Vy, dx, dy, g):
-    """min over t >= 0 of |o + V t - (0, g t^2 / 2) - d| for a drag-free flight from o with
-    velocity V: (t, distance). d/dt of the square is a cubic in t, solved by numpy.roots
+    """min over t >= 0 of |o + V t - (0, g t^2 / 2) - d| for a drag-free flight from o = (ox, oy)
+    [m] with velocity V = (Vx, Vy) [m/s] to the point d = (dx, dy) [m]: (t [s], distance [m]). d/dt of the square is a cubic in t, solved by numpy.roots
     (eigenvalues), not the planner's closed-form cubic solver, so that a check built on it does
     not share the planner's numerics."""
     ex, ey = ox - dx, oy - dy

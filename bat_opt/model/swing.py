@@ -21,7 +21,9 @@ def swing_budget(t_hit, tau_p):
 
 
 def lambdas(arm: Arm, theta1, theta2, a, nx, ny, v_bn):
-    """(lam1, lam2) of Sec. III-E with theta2_dot = lam1 + lam2 theta1_dot, from (24)-(25).
+    """(lam1 [rad/s], lam2 [-]) of Sec. III-E with theta2_dot = lam1 + lam2 theta1_dot, from
+    (24)-(25), for the pose theta1, theta2 [rad], the contact at distance a [m] from J2 with unit
+    normal (nx, ny), and the normal batting velocity v_bn [m/s].
 
     v_bn = g1 theta1_dot + g2 theta2_dot with g = J^T n, so lam1 = v_bn / g2 and lam2 = -g1 / g2:
     the printed lam1 = v_bn / (a n^T l2_perp), lam2 = -1 - l1 n^T l1_perp / (a n^T l2_perp),
@@ -33,7 +35,8 @@ def lambdas(arm: Arm, theta1, theta2, a, nx, ny, v_bn):
 
 
 def timing_terms(dtheta1, dtheta2, theta1_dot, theta2_dot, delta1, delta2, budget, eps=(0.0, 0.0)):
-    """The terms of (31): ((two of its max), (three of its min)); see :func:`timing_bounds`."""
+    """The terms of (31) [s]: ((two of its max), (three of its min)); the arguments as in
+    :func:`timing_bounds`."""
     o = ops(dtheta1, dtheta2, theta1_dot, theta2_dot)
     r1 = dtheta1 / theta1_dot
     r2 = dtheta2 / theta2_dot
@@ -42,9 +45,10 @@ def timing_terms(dtheta1, dtheta2, theta1_dot, theta2_dot, delta1, delta2, budge
 
 
 def timing_bounds(dtheta1, dtheta2, theta1_dot, theta2_dot, delta1, delta2, budget, eps=(0.0, 0.0)):
-    """Left and right sides of (31); a feasible tau1 exists iff lhs <= rhs.
+    """Left and right sides of (31) [s]; a feasible tau1 exists iff lhs <= rhs.
 
-    ``budget`` is tau_max - tau_p, the longest swing (30) allows. ``eps`` = (delta_k / j_k) adds
+    dtheta_k are the displacements from the start pose [rad], theta_k_dot the hit rates [rad/s],
+    delta_k the acceleration limits [rad/s^2]. ``budget`` is tau_max - tau_p, the longest swing (30) allows. ``eps`` = (delta_k / j_k) adds
     the jerk ramps of a jerk-limited swing to (29): tau_k >= |theta_k_dot| / delta_k + eps_k
     (a trapezoidal acceleration with ramps of delta_k / j_k reaches theta_k_dot in that time and,
     being symmetric, covers theta_k_dot tau_k / 2 as the paper's step does, so (27) still holds).
@@ -56,7 +60,8 @@ def timing_bounds(dtheta1, dtheta2, theta1_dot, theta2_dot, delta1, delta2, budg
 
 
 def timing(dtheta1, dtheta2, theta1_dot, theta2_dot, delta1, delta2, budget, eps=(0.0, 0.0)):
-    """(tau, tau1, tau2): tau1 at the midpoint of (31) (Sec. III-D), tau and tau2 from (27)."""
+    """(tau, tau1, tau2) [s]: tau1 at the midpoint of (31) (Sec. III-D), tau and tau2 from (27);
+    the arguments as in :func:`timing_bounds`."""
     lhs, rhs = timing_bounds(dtheta1, dtheta2, theta1_dot, theta2_dot, delta1, delta2, budget, eps)
     tau1 = 0.5 * (lhs + rhs)
     tau = dtheta1 / theta1_dot + 0.5 * tau1
@@ -66,7 +71,9 @@ def timing(dtheta1, dtheta2, theta1_dot, theta2_dot, delta1, delta2, budget, eps
 
 def swing_residuals(arm: Arm, dtheta1, dtheta2, theta1_dot, theta2_dot, tau, tau1, tau2, budget,
                     smooth: bool = False, eps=(0.0, 0.0)):
-    """Every swing constraint with tau, tau1, tau2 as free values (for checks and NLPs).
+    """Every swing constraint with tau, tau1, tau2 [s] as free values (for checks and NLPs), for
+    the displacements dtheta_k [rad] and hit rates theta_k_dot [rad/s] and the budget
+    tau_max - tau_p [s].
 
     Returns (inequalities, equalities): dicts of residuals, satisfied when every inequality is
     <= 0 and every equality is 0. Strict inequalities of the paper are written non-strict.
@@ -123,7 +130,8 @@ def _abs_interval(D, delta, limit, T, eps):
 
 
 def velocity_set(arm: Arm, dtheta1, dtheta2, lam1, lam2, budget, eps=(0.0, 0.0)):
-    """The exact set of theta1_dot admitted by (26), (31), Omega_1 and Omega_2 (numpy).
+    """The exact set of theta1_dot [rad/s] admitted by (26), (31), Omega_1 and Omega_2 (numpy),
+    for the displacements dtheta_k [rad], (lam1, lam2) of :func:`lambdas` and the budget [s].
 
     With theta2_dot = lam1 + lam2 theta1_dot, the signs of both velocities are fixed by (26).
     Six of the inequalities of (31) with Omega involve one joint only and bound |theta_k_dot| to
@@ -176,8 +184,9 @@ def velocity_set(arm: Arm, dtheta1, dtheta2, lam1, lam2, budget, eps=(0.0, 0.0))
 
 
 def closest_feasible(lo, hi, ok, target):
-    """The feasible theta1_dot nearest ``target`` (for a convex E: the minimiser when
-    target = eta_c) and the bounds [eta_a, eta_b] of the feasible piece that holds it.
+    """The feasible theta1_dot [rad/s] nearest ``target`` (for a convex E: the minimiser when
+    target = eta_c) and the bounds [eta_a, eta_b] of the feasible piece that holds it, from the
+    pieces (lo, hi, ok) of :func:`velocity_set`.
 
     Adjacent feasible pieces are one interval; NaN where nothing is feasible.
     """

@@ -1,4 +1,7 @@
-"""Figs. 6(b) and 7: the batting configuration at the hit, the object's incoming and outgoing flight, the target."""
+"""Figs. 6(b) and 7: the batting configuration at the hit, the object's incoming and outgoing flight, the target.
+
+The outgoing flight is the drag-free (11) from the plan's post-impact velocity (10) (Sec. II-C, IV).
+"""
 
 from __future__ import annotations
 

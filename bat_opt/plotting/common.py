@@ -22,6 +22,7 @@ BRANCH_MARKERS = (("standard", "o"), ("mirrored", "^"))
 
 
 def fmt(v, spec=".3f", unit=""):
+    """``v`` formatted with ``spec`` and followed by ``unit``, or "n/a" if it is not a finite number."""
     try:
         v = float(v)
     except (TypeError, ValueError):
@@ -30,6 +31,7 @@ def fmt(v, spec=".3f", unit=""):
 
 
 def finite(*vals) -> bool:
+    """Whether every value converts to a finite float (False for None, NaN, inf or non-numbers)."""
     try:
         return all(math.isfinite(float(v)) for v in vals)
     except (TypeError, ValueError):
@@ -37,7 +39,8 @@ def finite(*vals) -> bool:
 
 
 def arm_points(arm, theta1, theta2):
-    """J1, J2, the bat's near end (a = l2) and its far end (a = l2 + lb), as (x, y) pairs."""
+    """J1, J2, the bat's near end (a = l2) and its far end (a = l2 + lb), as (x, y) pairs [m],
+    for the joint angles theta1, theta2 [rad]."""
     (c1, s1), _ = link_dirs(theta1, theta2)
     j2 = (arm.l1 * c1, arm.l1 * s1)
     near = bat_point(arm, theta1, theta2, arm.l2)
@@ -46,7 +49,8 @@ def arm_points(arm, theta1, theta2):
 
 
 def draw_arm(ax, arm, theta1, theta2, *, faint=False, label=None, gid="arm", color=None, zorder=3):
-    """Draw link 1, link 2 and the bat; returns (arm line, bat line)."""
+    """Draw link 1, link 2 and the bat at theta1, theta2 [rad] on the axes ``ax`` (``faint``: the
+    dashed style of a reference pose); returns (arm line, bat line)."""
     j1, j2, near, far = arm_points(arm, theta1, theta2)
     alpha = 0.3 if faint else 1.0
     lw = 2.0 if faint else 4.0
@@ -69,14 +73,17 @@ def sampling_noun(problem) -> str:
 
 
 def outline_at(problem, x, y, angle):
-    """The object's boundary in the world frame, centred at (x, y) and rotated by angle."""
+    """The object's boundary (ox, oy) [m] in the world frame, centred at (x, y) [m] and rotated
+    by angle [rad]."""
     xy = np.asarray(problem.object.shape.outline(), dtype=float)
     ox, oy = rotate(float(angle), xy[:, 0], xy[:, 1])
     return x + ox, y + oy
 
 
 def incoming_end(problem, plan) -> float:
-    """Time up to which the incoming flight is drawn."""
+    """Time [s] up to which the incoming flight is drawn: the plan's hit time, else the task's,
+    else the end of the reach window, else when the object has fallen well below the target
+    (between 0.1 and 2 s)."""
     if finite(plan.t_hit) and plan.t_hit > 0:
         return float(plan.t_hit)
     P = problem

@@ -1,4 +1,8 @@
-"""Fig. 5(a): the feasible arm poses (theta1, theta2) over a range of hit times, both Theta_2 branches."""
+"""Fig. 5(a): the feasible arm poses (theta1, theta2) over a range of hit times, both Theta_2 branches.
+
+The feasible poses are those of Sec. III-A to III-C: inverse kinematics (16)-(21) on the contacts
+(22)-(23) that satisfy the task conditions (13), (14).
+"""
 
 from __future__ import annotations
 

@@ -1,4 +1,7 @@
-"""Fig. 6(a): the region of feasible states (theta1, theta1_dot) at one hit time, its constraint curves, eta_c and the plans."""
+"""Fig. 6(a): the region of feasible states (theta1, theta1_dot) at one hit time, its constraint curves, eta_c and the plans.
+
+The region is that of Sec. III-D ((25), (26), (31) and Omega), eta_c that of Sec. III-E.
+"""
 
 from __future__ import annotations
 

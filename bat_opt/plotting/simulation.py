@@ -1,4 +1,4 @@
-"""The closed loop: target-error histograms per mode and one throw's flight."""
+"""The closed loop: target-error histograms per mode (Table II's categories, Sec. V) and one throw's flight."""
 
 from __future__ import annotations
 

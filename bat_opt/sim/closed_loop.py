@@ -1,11 +1,15 @@
 """Closed-loop batting in simulation: Algorithm 1 running while the object flies (Sec. IV-V).
 
+Algorithm 1's outer loop (lines 1-3, 21: filter every frame, plan once converged) and its scan
+of hit times (lines 5-19) run per camera frame; the outcomes are scored in the categories of
+Sec. V's Table II.
+
 Per throw: the true flight has quadratic drag (bat_opt.sim.world); a 150 fps camera measures it with
 noise; an extended Kalman filter (bat_opt.sim.estimation) estimates it; once the estimate has
 converged, every frame plans a hit on the filter's prediction (drag included) with any planner by
 name, and the first plan found is commanded as a Ruckig swing that starts once the planning
 latency tau_p has passed. ``plan-once`` executes that first plan, as the paper did; ``replan``
-(the paper's future work) re-plans the hit state at the same hit time on every later frame and
+(the paper's future work, Sec. VI) re-plans the hit state at the same hit time on every later frame and
 re-targets the swing from the arm's commanded state with Ruckig while there is time. The arm
 reaches the commanded hit state with the paper's actuation errors; the true impact (rigid model)
 and the post-impact flight with drag give the outcome, counted in Table II's categories.
@@ -52,8 +56,11 @@ class PredictedFlight:
     """The filter's mean flight from a frame on, in time relative to that frame (t = 0): the
     :class:`bat_opt.model.flight.Flight` the planners plan on; defined up to ``horizon``.
 
-    RK4 of the filter's own model (bat_opt.sim.estimation) on a grid of ``step``, cubic Hermite
+    RK4 of the filter's own model (bat_opt.sim.estimation) on a grid of ``step`` [s], cubic Hermite
     interpolation between the nodes (positions with velocities, velocities with accelerations).
+    ``state`` is the filter's mean (x, y, vx, vy, angle, omega) [SI] at the frame, ``k`` [1/m] and
+    ``g`` [m/s^2] its drag constant and gravity; the grid stops after ``horizon`` [s] or once the
+    object is below y = ``floor`` [m]. The spin is constant.
     """
 
     def __init__(self, state, k: float, g: float, horizon: float = 1.2, step: float = 1.0 / 300.0, floor: float = -1.3):
@@ -70,7 +77,8 @@ class PredictedFlight:
 
     @classmethod
     def from_nodes(cls, nodes, step: float, k: float, g: float):
-        """The flight through given RK4 nodes (x, y, vx, vy) spaced ``step`` apart, no spin."""
+        """The flight through given RK4 nodes (x, y, vx, vy) [m, m/s] spaced ``step`` [s] apart,
+        with drag constant k [1/m] and g [m/s^2], no spin."""
         f = cls.__new__(cls)
         f.angle0, f.omega, f.k, f.g, f.h = 0.0, 0.0, k, g, step
         f._set_nodes(np.asarray(nodes, dtype=float))
@@ -84,9 +92,13 @@ class PredictedFlight:
 
     @property
     def horizon(self) -> float:
+        """Time of the last RK4 node [s] (relative to the frame); :meth:`at` clips to it."""
         return self.t_end
 
     def at(self, t):
+        """(x, y, vx, vy, angle, omega) [m, m, m/s, m/s, rad, rad/s] at times t [s] after the frame
+        (clipped to [0, horizon]): the cubic Hermite interpolant of the RK4 nodes, positions with
+        the nodes' velocities as slopes, velocities with their drag-and-gravity accelerations."""
         t = np.clip(np.asarray(t, dtype=float), 0.0, self.t_end)
         i = np.minimum((t / self.h).astype(int), len(self.nodes) - 2)
         s = (t - i * self.h) / self.h
@@ -103,8 +115,11 @@ class PredictedFlight:
 
 @dataclass(frozen=True)
 class LoopSettings:
-    planner: str = "discretised"
-    mode: str = "plan-once"
+    """How :func:`run_throw` runs the closed loop: the planner, the mode, the simulated sensors
+    and arm, and the per-frame planning budgets."""
+
+    planner: str = "discretised"      #: a registered planner that supports incremental_scan
+    mode: str = "plan-once"           #: one of :data:`MODES`
     camera: world.Camera = field(default_factory=world.Camera)
     actuation: world.ActuationNoise = field(default_factory=world.ActuationNoise.from_bounds)
     threshold: ConvergenceThreshold = field(default_factory=ConvergenceThreshold)
@@ -134,32 +149,38 @@ class LoopSettings:
 
     @classmethod
     def noiseless(cls, **kw):
+        """Settings with a noiseless camera (sigmas 0) and no actuation error; ``kw`` sets the
+        other fields."""
         return cls(camera=world.Camera(sigma_position=0.0, sigma_angle=0.0), actuation=world.ActuationNoise.none(), **kw)
 
 
 @dataclass
 class FrameRecord:
-    t: float
-    estimate: np.ndarray
-    std: np.ndarray
-    converged: bool
-    planning_time_s: float = math.nan
-    planned: bool = False
-    covariance: np.ndarray = None
+    """One camera frame of a throw once the filter is initialised."""
+
+    t: float                          #: frame time [s] (t = 0 at the release)
+    estimate: np.ndarray              #: the filter's mean (x, y, vx, vy, angle, omega) [SI]
+    std: np.ndarray                   #: its standard deviations [SI]
+    converged: bool                   #: the convergence threshold was met
+    planning_time_s: float = math.nan  #: wall time of this frame's planning [s] (NaN: none)
+    planned: bool = False             #: the first plan of the throw was made at this frame
+    covariance: np.ndarray = None     #: the filter's (6, 6) covariance (None unless simulate keeps frames)
 
 
 @dataclass
 class ThrowOutcome:
-    index: int
-    planned: bool = False
-    touched: bool = False
-    target_error: float = math.inf
-    category: str = "no plan"
+    """The result of one simulated throw (:func:`run_throw`)."""
+
+    index: int                        #: the throw's index in the simulation
+    planned: bool = False             #: a plan was found and a swing commanded
+    touched: bool = False             #: the executed bat touched the object
+    target_error: float = math.inf    #: closest approach of the object to the target [m] (inf: no touch)
+    category: str = "no plan"         #: Table II's category (:func:`categorize`)
     t_plan: float = math.nan          #: frame time of the first plan [s]
     t_hit: float = math.nan           #: absolute hit time [s]
-    replans: int = 0
-    reason: str = ""
-    frames: list = field(default_factory=list)
+    replans: int = 0                  #: re-targeted swings (replan mode)
+    reason: str = ""                  #: why there was no plan or no touch
+    frames: list = field(default_factory=list)   #: FrameRecord per frame after initialisation
     commanded: tuple = ()             #: (theta, theta_dot) commanded at the hit
     swing: np.ndarray = None          #: the commanded swing sampled: rows (t, theta1, theta2)
     executed: tuple = ()              #: with the actuation error
@@ -170,6 +191,7 @@ class ThrowOutcome:
 
     @property
     def planning_times(self):
+        """Wall times of the frames that planned [s], in frame order."""
         return [f.planning_time_s for f in self.frames if math.isfinite(f.planning_time_s)]
 
 
@@ -209,6 +231,8 @@ class _Planner:
                          arm=replace(arm, l2=arm.l2 + m, lb=arm.lb - 2.0 * m))
 
     def problem_at(self, flight) -> Problem:
+        """The planning problem (with this loop's samples, swing model and bat margin) on
+        ``flight``."""
         return self.P.with_flight(flight)
 
     def _miss(self, P, plan: Plan):
@@ -301,7 +325,10 @@ class _Planner:
 
 
 def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, seed: int, index: int = 0) -> ThrowOutcome:
-    """Simulate one throw: frames, filter, Algorithm 1, swing, impact, flight to the target."""
+    """Simulate one throw: frames, filter, Algorithm 1, swing, impact, flight to the target.
+
+    ``throw`` is the true release, ``seed`` seeds the camera noise and the actuation error,
+    ``index`` is stored in the outcome. Returns a :class:`ThrowOutcome`."""
     rng = np.random.default_rng(seed)
     S = settings
     drag = drag_for(problem.object.shape, problem.object.mass) if S.drag else None
@@ -404,7 +431,9 @@ def miss_source(o: ThrowOutcome) -> str:
 
 
 def summarize(outcomes, label: str = "") -> dict:
-    """Table II's categories (over throws with a plan, as the paper counts them), and the rest."""
+    """Table II's categories (over throws with a plan, as the paper counts them), and the rest:
+    a JSON-ready dict with counts and percentages, planning times per frame [ms], the median
+    target error [m], the miss sources and the median number of re-plans."""
     n = len(outcomes)
     planned = [o for o in outcomes if o.planned]
     counts = {c: sum(o.category == c for o in planned) for c in CATEGORIES}
@@ -432,6 +461,9 @@ def summarize(outcomes, label: str = "") -> dict:
 
 
 def format_summary(summaries, paper_key=None) -> str:
+    """A text table of :func:`summarize` results, one row per summary, with the paper's Table II
+    row for ``paper_key`` (a key of :data:`PAPER_TABLE_II`) if given, then one line of planning
+    times [ms] and target errors [cm] per summary."""
     lines = []
     head = f"{'':<22}" + "".join(f"{c:>16}" for c in CATEGORIES)
     lines.append(head)
@@ -463,8 +495,10 @@ def _one(args):
 
 def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, jobs: int = 1,
              progress: bool = True, keep_frames: bool = False):
-    """Run ``throws`` hand throws drawn around the problem's throw (bat_opt.sim.world
-    .random_hand_throws), reproducibly for ``seed``; in parallel over ``jobs`` processes."""
+    """Run ``throws`` hand throws drawn around the problem's throw
+    (:func:`bat_opt.sim.world.random_hand_throws`), reproducibly for ``seed``; in parallel over
+    ``jobs`` processes. Returns (list of ThrowOutcome, list of HandThrow); the per-frame
+    covariances are kept only with ``keep_frames`` and one job."""
     from tqdm import tqdm
 
     rng = np.random.default_rng(seed)
@@ -489,10 +523,12 @@ class _Shifted:
         self.f, self.dt = flight, dt
 
     def at(self, t):
+        """The wrapped flight's state at t - dt [s]."""
         return self.f.at(np.asarray(t, dtype=float) - self.dt)
 
     @property
     def horizon(self) -> float:
+        """The wrapped flight's horizon, moved by dt [s]."""
         return self.f.horizon + self.dt
 
 
@@ -504,6 +540,8 @@ class _Switched:
         self.start, self.end = first.start, second.end
 
     def sample(self, t):
+        """(q [rad], dq [rad/s], ddq [rad/s^2]), each (len(t), 2): the first segment's samples
+        before t_switch [s], the second's from it on."""
         t = np.asarray(t, dtype=float)
         q, dq, ddq = (np.empty((len(t), 2)) for _ in range(3))
         a = t < self.t_switch

@@ -84,7 +84,9 @@ NEWTON_ITERATIONS = 30
 # --------------------------------------------------------------------------------------------
 
 def flight_step(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.02):
-    """The filter's discrete map s(t) -> s(t + dt) and its exact Jacobian (6,) -> (6,), (6, 6).
+    """The filter's discrete map s(t) -> s(t + dt) and its exact Jacobian (6,) -> (6,), (6, 6),
+    for the state s (x, y, vx, vy, angle, omega) [SI], dt [s], drag constant k [1/m],
+    g [m/s^2] and the longest RK4 step max_step [s].
 
     RK4 in ceil(dt / max_step) equal steps for the translation, exact for the rotation."""
     x, y, vx, vy, angle, omega = s.tolist() if isinstance(s, np.ndarray) else s
@@ -122,7 +124,7 @@ def process_noise(dt: float, q_accel: float, q_alpha: float) -> np.ndarray:
 
 
 def wrap_angle(a):
-    """a wrapped to (-pi, pi] (floats or arrays)."""
+    """Angle a [rad] wrapped to (-pi, pi] (floats or arrays)."""
     return a - 2.0 * np.pi * np.ceil((a - np.pi) / (2.0 * np.pi))
 
 
@@ -241,8 +243,8 @@ class ConvergenceThreshold:
     small against the bat (0.265 m) and the ball (radius 20 mm). Likewise 0.02 rad and
     0.3 rad/s give 0.09 rad at the hit: 4.5 mm at a vertex 5 cm from a polygon's centre, the
     same size as the translational error. With the default camera and process noise the
-    filter meets all four after about 14 frames (93 ms); the paper planned after 33 frames for
-    the ball (Fig. 8a). In ``replan`` mode the estimate keeps improving after that.
+    filter meets all four within fewer frames than the paper's 33 for the ball (Fig. 8a).
+    In ``replan`` mode the estimate keeps improving after that.
     """
 
     position_std: float = 2e-3      #: [m]
@@ -281,13 +283,17 @@ class StepStatus(enum.Enum):
 
 @dataclass(frozen=True)
 class StepResult:
+    """What :meth:`FlightEKF.step` did with one frame."""
+
     t: float                        #: frame time [s]
-    status: StepStatus
+    status: StepStatus              #: what was done with the frame
     nis: float = math.nan           #: normalised innovation squared (NaN without an update)
     dof: int = 0                    #: measured components of the frame (2 or 3; 0 if none)
 
 
 class Prediction(NamedTuple):
+    """:meth:`FlightEKF.predict`'s answer: the predicted state mean [SI] and its covariance."""
+
     mean: np.ndarray                #: (6,) or (n, 6): (x, y, vx, vy, angle, omega)
     covariance: np.ndarray | None   #: (6, 6) or (n, 6, 6); None when not asked for
 
@@ -335,6 +341,7 @@ class FlightEKF:
 
     @property
     def initialised(self) -> bool:
+        """Whether the filter holds an estimate (its first fit of ``init_frames`` frames passed)."""
         return self._s is not None
 
     @property
@@ -344,17 +351,23 @@ class FlightEKF:
 
     @property
     def mean(self) -> np.ndarray:
+        """A copy of the current state estimate (x, y, vx, vy, angle, omega), shape (6,)
+        [m, m, m/s, m/s, rad, rad/s], at time :attr:`t`; the angle unwrapped. Raises
+        EstimationError before initialisation."""
         self._need_init("mean")
         return self._s.copy()
 
     @property
     def covariance(self) -> np.ndarray:
+        """A copy of the current state covariance P, shape (6, 6), in the squared units of
+        :attr:`mean`. Raises EstimationError before initialisation."""
         self._need_init("covariance")
         return self._P.copy()
 
     @property
     def std(self) -> np.ndarray:
-        """Standard deviations of (x, y, vx, vy, angle, omega)."""
+        """Standard deviations of (x, y, vx, vy, angle, omega), sqrt(diag P), shape (6,)
+        [m, m, m/s, m/s, rad, rad/s]."""
         self._need_init("std")
         return np.sqrt(np.diag(self._P))
 
@@ -513,8 +526,7 @@ class FlightEKF:
         A scalar gives (6,), (6, 6); an array of n times gives (n, 6), (n, 6, 6). The same RK4,
         Jacobian and process noise as :meth:`step` over dropped frames, on a grid of
         ``max_step`` nodes integrated once, then one vectorised RK4 step from each time's
-        preceding node: the cost grows with the horizon and hardly with n (0.5 s ahead: about
-        0.1 ms for the means of 50 times, 0.4 ms with their covariances). The angle is
+        preceding node: the cost grows with the horizon and hardly with n. The angle is
         continuous, not wrapped."""
         self._need_init("predict")
         times = np.asarray(t_future, dtype=float)

@@ -122,7 +122,8 @@ class Camera:
         return 1.0 / self.rate
 
     def frame_times(self, t_start: float, t_end: float) -> np.ndarray:
-        """t_start, t_start + 1/rate, ... up to t_end (included when it falls on a frame)."""
+        """Frame times [s]: t_start, t_start + 1/rate, ... up to t_end (included when it falls on
+        a frame)."""
         n = int(math.floor((t_end - t_start) * self.rate + 1e-9)) + 1
         return t_start + np.arange(max(n, 0)) / self.rate
 
@@ -191,10 +192,12 @@ class HandThrow:
 
     @property
     def state0(self) -> tuple[float, float, float, float, float, float]:
+        """(x, y, vx, vy, angle, omega) at release, t = 0 [m, m, m/s, m/s, rad, rad/s]."""
         return (*self.position, *self.velocity, self.angle, self.angular_velocity)
 
     @property
     def speed(self) -> float:
+        """Release speed |velocity| [m/s]."""
         return math.hypot(*self.velocity)
 
     @property
@@ -203,18 +206,19 @@ class HandThrow:
         return math.atan2(self.velocity[1], -self.velocity[0])
 
     def flight(self) -> DragFlight:
-        """The true flight from the release at t = 0."""
+        """The true flight (gravity and this throw's drag) from the release at t = 0."""
         return DragFlight(self.state0, self.mass, self.drag, self.g)
 
     def throw_at(self, t: float) -> FreeFlight:
-        """The drag-free flight from the true state at time t (that time as the planner's t = 0)."""
+        """The drag-free flight from the true state at time t [s] (that time as the planner's
+        t = 0)."""
         x, y, vx, vy, a, w = (float(v) for v in self.flight().states(t))
         return FreeFlight((x, y), (vx, vy), a, w, self.g)
 
 
 def nominal_hit_point(problem: Problem) -> tuple[float, float]:
-    """Where the problem's own (drag-free) throw is hit: at task.hit_time if set, else in the
-    middle of the interval in which it is within the bat's reach."""
+    """Where the problem's own (drag-free) throw is hit, (x, y) [m]: at task.hit_time if set,
+    else in the middle of the interval in which it is within the bat's reach."""
     fl = problem.flight
     t = problem.task.hit_time
     if t is None:
@@ -311,11 +315,12 @@ class ActuationNoise:
 
     @classmethod
     def none(cls) -> "ActuationNoise":
+        """No execution error: all sigmas 0, so :meth:`apply` returns the commanded state."""
         return cls((0.0, 0.0), (0.0, 0.0))
 
     def apply(self, theta, theta_dot, rng: np.random.Generator):
-        """(theta, theta_dot) as executed: the commanded values plus one draw of the errors.
-        Draws 4 standard normals whatever the sigmas."""
+        """(theta [rad], theta_dot [rad/s]) as executed: the commanded values plus one draw of the
+        errors. Draws 4 standard normals whatever the sigmas."""
         z = rng.standard_normal(4)
         th = tuple(float(theta[i] + self.sigma_theta[i] * z[i]) for i in range(2))
         thd = tuple(float(theta_dot[i] + self.sigma_theta_dot[i] * z[2 + i]) for i in range(2))

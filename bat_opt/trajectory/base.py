@@ -1,7 +1,8 @@
 """The pieces every swing generator shares: limits, trajectory segments, results, the registry.
 
 A swing generator turns a plan's hit state into a :class:`Segment` from rest at the initial
-pose to (theta, theta_dot) at t_hit; it returns a :class:`SwingResult` (a failure is a result
+pose to (theta, theta_dot) at t_hit, within the budget t_hit - tau_p of (30) (Sec. III-D); it
+returns a :class:`SwingResult` (a failure is a result
 with ``ok = False`` and a message, never an exception). Generators register under a name with
 :func:`register_generator`; :data:`GENERATORS` is what ``bat-opt export --generator`` offers.
 """
@@ -31,6 +32,7 @@ class Limits:
 
     @classmethod
     def of(cls, arm: Arm) -> "Limits":
+        """The arm's limits: Omega [rad/s], Phi [rad/s^2], jerk [rad/s^3] and torque [N m]."""
         return cls(tuple(arm.omega), tuple(arm.phi), tuple(arm.jerk), tuple(arm.torque))
 
 
@@ -49,6 +51,7 @@ class Segment:
 
     @property
     def end(self) -> float:
+        """Planning time at which the segment ends, start + duration [s]."""
         return self.start + self.duration
 
     def sample(self, t):

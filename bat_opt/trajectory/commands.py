@@ -1,5 +1,9 @@
 """Joint commands for the WAM: the swing to the hit state, the follow-through to rest, checks.
 
+The swing realises the hit state of Sec. III-D (the profile of (27), or a jerk-limited or
+time-optimal one within the budget (30)); the follow-through and the checks go beyond the
+paper (the post-impact rates of docs/model.md, sec. 5; braking, sec. 7; the WAM, sec. 10).
+
 A plan says where the arm must be, and how fast, at the hit. :func:`build_commands` turns it
 into a trajectory sampled at the WAM's control rate (500 Hz):
 
@@ -44,6 +48,9 @@ TAIL = 0.1
 
 
 class CommandStatus(enum.Enum):
+    """The outcome of :func:`build_commands`."""
+
+    #: a trajectory exists and every check passed
     OK = "ok"
     #: the trajectory exists but breaks a limit (see Commands.failed())
     CHECK_FAILED = "check_failed"
@@ -91,14 +98,20 @@ class Commands:
 
     @property
     def t_hit(self) -> float:
+        """File time of the hit row [s] (t = 0 at the first row)."""
         return float(self.t[self.hit_index])
 
     def failed(self) -> dict:
+        """The checks that failed: name -> (value, limit, False); empty if all passed."""
         return {k: v for k, v in self.checks.items() if v[2] is False}
 
 
 def follow_through(problem, plan: Plan, limits: Limits):
-    """After the impact: (post-impact joint rates, braking Segment or None, message)."""
+    """After the impact: (post-impact joint rates (theta1_dot+, theta2_dot+) [rad/s], braking
+    Segment from t_hit or None, message saying why there is none).
+
+    The rates come from the plan's re-simulated impulse (:func:`bat_opt.verify.resimulate`,
+    :func:`bat_opt.model.arm.joint_velocity_after`); the brake is :func:`ruckig_brake`'s."""
     P = problem
     sim = resimulate(P, plan.t_hit, plan.theta, plan.theta_dot)
     v_after = A.joint_velocity_after(P.arm, *plan.theta, *plan.theta_dot, sim.a, *sim.contact_normal, sim.impulse)
@@ -110,6 +123,10 @@ def build_commands(problem, plan: Plan, generator: str = "ruckig", rate: float |
                    tail: float = TAIL) -> Commands:
     """Sample rest, swing, hit and follow-through at ``rate`` Hz (default: the problem's
     ``[wam] rate``) and check every limit.
+
+    ``generator`` names a registered swing generator; ``tail`` [s] is the rest kept after the
+    follow-through. Returns a :class:`Commands`, never raises for an infeasible plan or swing
+    (ValueError only for an unknown generator).
 
     The file's t = 0 is placed so that the hit falls on a control tick (t0 = t_hit minus whole
     cycles, in [0, 1/rate) after planning starts): the row at the hit holds the hit state

@@ -25,6 +25,8 @@ HEADER = ["t"] + [f"q{i}" for i in range(1, 5)] + [f"dq{i}" for i in range(1, 5)
 
 
 def wam_arrays(problem, cmd: Commands):
+    """The commands on the four WAM joints: (q [rad], dq [rad/s], ddq [rad/s^2]), each (N, 4),
+    mapped by the problem's ``[wam]`` table and Theta_2 branch."""
     w = problem.wam
     q = to_wam(w, cmd.q[:, 0], cmd.q[:, 1], problem.branch)
     dq = rates_to_wam(w, cmd.dq[:, 0], cmd.dq[:, 1], problem.branch)
@@ -33,6 +35,9 @@ def wam_arrays(problem, cmd: Commands):
 
 
 def meta(problem, plan, cmd: Commands) -> dict:
+    """The exported file's metadata as a JSON-ready dict: hit time and row, swing start and
+    follow-through end (file time [s]), rate [Hz], generator, limits, joint map, the plan,
+    post-impact rates [rad/s], peak torques [N m], peak speeds [m/s], checks and notes."""
     w, arm = problem.wam, problem.arm
     return json_value({
         "hit_time": cmd.t_hit,
@@ -64,7 +69,8 @@ def meta(problem, plan, cmd: Commands) -> dict:
 
 
 def render(problem, plan, cmd: Commands, fmt: str):
-    """The file's content: str for csv and json, bytes for npz."""
+    """The file's content in format ``fmt`` (one of :data:`FORMATS`): str for csv and json,
+    bytes for npz."""
     q, dq, ddq = wam_arrays(problem, cmd)
     m = meta(problem, plan, cmd)
     if fmt == "csv":
@@ -89,7 +95,8 @@ def render(problem, plan, cmd: Commands, fmt: str):
 
 
 def read(path) -> dict:
-    """Read an exported file back: t, q, dq, ddq (N, 4) and meta."""
+    """Read an exported file back (format from the suffix): {"t" [s], "q" [rad], "dq" [rad/s],
+    "ddq" [rad/s^2] (N, 4), "meta"} and, for npz, "torque" (N, 2) [N m]."""
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower()
     if fmt == "csv":

@@ -26,6 +26,9 @@ class PaperSegment(Segment):
         self.q0, self.v, self.tau_k = np.asarray(q0, float), np.asarray(theta_dot, float), np.asarray(tau_k, float)
 
     def sample(self, t):
+        """(q [rad], dq [rad/s], ddq [rad/s^2]), each (len(t), 2), at planning times t [s] (clipped
+        to the segment) in closed form: per joint, constant acceleration theta_k_dot / tau_k for
+        tau_k from rest at q0, then constant rate theta_k_dot with zero acceleration."""
         s = np.clip(np.asarray(t, float) - self.start, 0.0, self.duration)[:, None]
         acc = self.v / self.tau_k
         ramp = s < self.tau_k
@@ -37,7 +40,8 @@ class PaperSegment(Segment):
 
 @register_generator("paper")
 def paper_swing(problem, plan: Plan, limits: Limits) -> SwingResult:
-    """The paper's profile from the plan's tau, tau1, tau2 (27)."""
+    """The paper's profile from the plan's tau, tau1, tau2 [s] (27), started at t_hit - tau;
+    a failed result if they are not all finite and positive."""
     budget = problem.swing_budget(plan.t_hit)
     if not all(math.isfinite(v) and v > 0 for v in (plan.tau, plan.tau1, plan.tau2)):
         return SwingResult(False, "paper", "the plan has no valid tau, tau1, tau2", budget=budget)

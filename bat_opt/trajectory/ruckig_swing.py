@@ -6,7 +6,9 @@ budget t_hit - tau_p; Ruckig is then asked for exactly the budget (the gentlest 
 arrives on time: it starts the moment planning ends) and its returned duration is checked,
 because it can silently return another (docs/model.md, sec. 9). The same module brakes the
 arm after the impact (:func:`ruckig_brake`) and re-targets a running swing
-(:func:`ruckig_retarget`, the closed loop's re-planning).
+(:func:`ruckig_retarget`, the closed loop's re-planning). Not in the paper: its swing of
+Sec. III-D, (27), steps the acceleration; the jerk-limited (29) of docs/model.md, sec. 6 leaves
+room for this one.
 """
 
 from __future__ import annotations
@@ -29,6 +31,8 @@ class RuckigSegment(Segment):
         self._traj, self.name = trajectory, name
 
     def sample(self, t):
+        """(q [rad], dq [rad/s], ddq [rad/s^2]), each (len(t), 2), at planning times t [s], from
+        Ruckig's ``Trajectory.at_time`` one time at a time (clipped to the segment)."""
         out = np.empty((3, len(t), 2))
         for k, tk in enumerate(np.clip(np.asarray(t) - self.start, 0.0, self.duration)):
             p, v, a = self._traj.at_time(float(tk))
@@ -37,8 +41,9 @@ class RuckigSegment(Segment):
 
 
 def ruckig_input(q0, v0, a0, limits: Limits, interface="position", target=None):
-    """Ruckig's InputParameter for two joints from (q0, v0, a0): to ``target`` = (q, v) at zero
-    acceleration (position interface) or braking to rest (``interface="velocity"``)."""
+    """Ruckig's InputParameter for two joints from (q0 [rad], v0 [rad/s], a0 [rad/s^2]) under
+    ``limits``: to ``target`` = (q [rad], v [rad/s]) at zero acceleration (position interface) or
+    braking to rest (``interface="velocity"``)."""
     from ruckig import ControlInterface, InputParameter
 
     inp = InputParameter(2)
@@ -103,7 +108,8 @@ def ruckig_swing(problem, plan: Plan, limits: Limits) -> SwingResult:
 
 
 def ruckig_brake(t_start: float, theta, theta_dot, limits: Limits):
-    """Brake each joint to rest from (theta, theta_dot) at zero acceleration, time-optimally and
+    """Brake each joint to rest from (theta [rad], theta_dot [rad/s]) at planning time ``t_start``
+    [s] and zero acceleration, time-optimally and
     without time synchronisation (:func:`bat_opt.model.braking.braking_distance` is its
     closed form): (RuckigSegment named "follow-through", "") or (None, why)."""
     inp = ruckig_input(theta, theta_dot, (0.0, 0.0), limits, interface="velocity")
@@ -114,8 +120,9 @@ def ruckig_brake(t_start: float, theta, theta_dot, limits: Limits):
 
 
 def ruckig_retarget(t_switch: float, state, target, t_hit: float, limits: Limits) -> RuckigSegment | None:
-    """A swing from ``state`` = (q, dq, ddq) at ``t_switch`` that reaches ``target`` =
-    (theta, theta_dot) exactly at ``t_hit``, or None when Ruckig cannot arrive on time."""
+    """A swing from ``state`` = (q [rad], dq [rad/s], ddq [rad/s^2]) at planning time
+    ``t_switch`` [s] that reaches ``target`` = (theta [rad], theta_dot [rad/s]) exactly at
+    ``t_hit`` [s], or None when Ruckig cannot arrive on time."""
     q, dq, ddq = state
     inp = ruckig_input(q, dq, ddq, limits, target=target)
     inp.minimum_duration = t_hit - t_switch

@@ -1,5 +1,8 @@
 """The ``toppra`` swing generator: time-optimal along a joint-space path (TOPP-RA).
 
+Not in the paper, whose swing (Sec. III-D, (27)) is a fixed acceleration profile: this one
+reaches the same hit state within the same budget (30), under torque limits as well.
+
 The swing goes from rest at the initial pose q0 to the plan's hit state (theta, theta_dot). The
 *path* is a cubic q(s), s in [0, T] (s has the units of time: for a good T the swing runs at
 about s_dot = 1), with
@@ -34,8 +37,9 @@ just before the hit, where the path bends most, and less on a finer grid. All th
 therefore tightened by :data:`MARGIN`, the velocity limit never below the hit speed (which must
 be reached), so that the swing sampled at any rate stays within the true limits; only a hit
 speed within about MARGIN of Omega can show the overshoot (the tests hold it there).
-:data:`GRID_POINTS` trades the time of a TOPP-RA call against the accuracy of the duration
-(the README gives the measured trade-off).
+:data:`GRID_POINTS` trades the time of a TOPP-RA call against the accuracy of the duration and
+the size of the between-grid overshoot (tests/trajectory/test_toppra_swing.py holds the
+overshoot inside MARGIN).
 
 The result is a :class:`bat_opt.trajectory.base.SwingResult`; a planning failure (hit speed beyond
 Omega, TOPP-RA's return code, a swing longer than the budget t_hit - tau_p) is a result with
@@ -54,14 +58,14 @@ import numpy as np
 from bat_opt.model import arm as A
 from bat_opt.trajectory.base import LIMIT_RTOL, Segment, SwingResult, register_generator
 
-#: TOPP-RA grid intervals on [0, T] (measured trade-off above: about 2.7 ms a call, the duration
-#: within 0.05 % of a 400-interval grid, the between-grid overshoot (<= 1.2e-4) inside MARGIN)
+#: TOPP-RA grid intervals on [0, T]: fine enough that the duration is close to a much finer
+#: grid's and the between-grid overshoot stays inside MARGIN; a finer grid costs time per call
 GRID_POINTS = 100
 #: the velocity (not below the hit speed), acceleration and torque limits given to TOPP-RA are
 #: this fraction below the true ones: room for the between-grid overshoot
 MARGIN = 1e-3
 #: path time scales T tried in this order, as multiples of the slowest joint's 1-D time-optimal
-#: swing (the winners on the default problem and the examples were 0.5, 0.7 and 1.0)
+#: swing (the scales that usually win come first, so that NEAR_OPTIMAL stops the search early)
 TIME_SCALE_FACTORS = (0.7, 1.0, 0.5, 0.35, 1.4)
 #: stop trying time scales once a swing fits the budget and is this close to the lower bound
 NEAR_OPTIMAL = 5e-3
@@ -72,8 +76,9 @@ _log = logging.getLogger("toppra")
 
 
 def joint_time_bound(d, v, vmax, amax) -> float:
-    """Shortest time for one joint from rest to displacement d at rate v, |rate| <= vmax and
-    |acceleration| <= amax (no jerk limit, nothing else); inf if |v| > vmax."""
+    """Shortest time [s] for one joint from rest to displacement d [rad] at rate v [rad/s],
+    |rate| <= vmax [rad/s] and |acceleration| <= amax [rad/s^2] (no jerk limit, nothing else);
+    inf if |v| > vmax."""
     d, v, vmax, amax = float(d), float(v), float(vmax), float(amax)
     if abs(v) > vmax:
         return math.inf
@@ -116,13 +121,17 @@ class ToppraSegment(Segment):
         self.lower_bound = float(lower_bound)
 
     def path_state(self, t):
-        """(s, s_dot, s_ddot) at planning times t (clipped to the segment)."""
+        """(s [s], s_dot [-], s_ddot [1/s]) at planning times t [s] (clipped to the segment), each
+        of shape (len(t),)."""
         tau = np.clip(np.asarray(t, float).reshape(-1) - self.start, 0.0, self.duration)
         i = np.clip(np.searchsorted(self.ts, tau, side="right") - 1, 0, len(self.us) - 1)
         dt, u = tau - self.ts[i], self.us[i]
         return self.ss[i] + dt * self.sd[i] + 0.5 * dt * dt * u, self.sd[i] + dt * u, u
 
     def sample(self, t):
+        """(q [rad], dq [rad/s], ddq [rad/s^2]), each (len(t), 2), at planning times t [s]: the
+        path q(s) at :meth:`path_state`'s s(t) by the chain rule, dq = q' s_dot and
+        ddq = q'' s_dot^2 + q' s_ddot (vectorised; toppra's own trajectory is not evaluated)."""
         s, sd, u = self.path_state(t)
         if len(s) == 0:
             z = np.zeros((0, 2))
@@ -132,7 +141,8 @@ class ToppraSegment(Segment):
 
 
 def hit_path(q0, theta, theta_dot, T):
-    """The cubic path on [0, T]: q(0) = q0, q''(0) = 0, q(T) = theta, q'(T) = theta_dot."""
+    """The cubic path on [0, T] (T [s]), a toppra SplineInterpolator: q(0) = q0, q''(0) = 0,
+    q(T) = theta [rad], q'(T) = theta_dot [rad/s]."""
     import toppra as ta
 
     return ta.SplineInterpolator([0.0, float(T)], np.array([q0, theta], float),
@@ -157,11 +167,16 @@ def _torque_constraint_class():
             super().__init__(self.inv_dyn, tau_lim, np.zeros(len(tau_lim)), discretization_scheme=discretization_scheme)
 
         def inv_dyn(self, q, qd, qdd):
+            """Torques [N m] of :func:`bat_opt.model.arm.inverse_dynamics` for q [rad], qd [rad/s],
+            qdd [rad/s^2] with the joints on the last axis (any leading shape)."""
             q, qd, qdd = (np.asarray(x, float) for x in (q, qd, qdd))
             return np.stack(A.inverse_dynamics(self.arm, q[..., 0], q[..., 1], qd[..., 0], qd[..., 1],
                                                qdd[..., 0], qdd[..., 1], self.gravity), axis=-1)
 
         def compute_constraint_params(self, path, gridpoints):
+            """toppra's (a, b, c, F, g, None, None) at ``gridpoints``, with a, b, c from three
+            vectorised :meth:`inv_dyn` calls and F, g bounding tau by tau_lim; converted to the
+            interpolation scheme unless the constraint uses collocation."""
             from toppra.constraint.linear_constraint import canlinear_colloc_to_interpolate
 
             if path.dof != self.get_dof():
@@ -184,8 +199,9 @@ def _torque_constraint_class():
 
 
 def swing_constraints(problem, limits, theta_dot, margin: float = MARGIN):
-    """TOPP-RA constraints: velocity, acceleration and torque limits, tightened by ``margin``
-    (the velocity limits not below |theta_dot|), as (dof, 2) [lower, upper] arrays."""
+    """TOPP-RA constraints: velocity [rad/s], acceleration [rad/s^2] and torque [N m] limits,
+    tightened by the fraction ``margin`` (the velocity limits not below |theta_dot|), each built
+    from (dof, 2) [lower, upper] arrays; a list of three toppra constraints."""
     import toppra.constraint as tc
 
     interp = tc.DiscretizationType.Interpolation
@@ -251,7 +267,7 @@ def toppra_swing(problem, plan, limits, *, grid_points: int = GRID_POINTS, margi
         return fail("the hit state is the initial pose at rest: there is no path to parametrise")
 
     try:
-        import toppra.algorithm  # noqa: F401  (the first import takes about 0.6 s: not timed below)
+        import toppra.algorithm  # noqa: F401  (the first import is slow: not timed below)
         import toppra.constraint  # noqa: F401
     except ImportError as e:   # pragma: no cover - toppra is a dependency of this generator
         return fail(f"toppra is not installed: {e}")

@@ -32,14 +32,16 @@ def to_wam(wam, theta1, theta2, branch: str = "standard"):
 
 
 def rates_to_wam(wam, theta1_dot, theta2_dot, branch: str = "standard"):
-    """Planar rates (or accelerations) -> WAM joints 1..4 (held joints: 0), shape (..., 4)."""
+    """Planar rates [rad/s] (or accelerations [rad/s^2]) -> WAM joints 1..4 in the same unit (held
+    joints: 0; no offsets), shape (..., 4)."""
     d1, d2 = np.asarray(theta1_dot, dtype=float), np.asarray(theta2_dot, dtype=float)
     z = np.zeros_like(d1)
     return np.stack([z, wam.joint2_sign * d1, z, _joint4_sign(wam, branch) * d2], axis=-1)
 
 
 def joint_map(wam, branch: str) -> dict:
-    """The mapping as data (for the exported file's metadata)."""
+    """The mapping for the Theta_2 ``branch`` as data (for the exported file's metadata): held
+    joints 1 and 3 [rad], and sign and offset [rad] of joints 2 and 4."""
     return {"joint1": wam.joint1, "joint3": held_joint3(wam, branch),
             "joint2": {"sign": wam.joint2_sign, "offset": wam.joint2_offset, "of": "theta1"},
             "joint4": {"sign": _joint4_sign(wam, branch), "offset": wam.joint4_offset, "of": "theta2"},

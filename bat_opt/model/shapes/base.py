@@ -119,6 +119,8 @@ def register(cls: type) -> type:
 
 
 def shape_class(kind: str) -> type:
+    """The registered shape class of ``kind`` (a problem file's ``[object] shape``); raises
+    ValueError listing the known kinds."""
     try:
         return SHAPES[kind]
     except KeyError:

@@ -45,6 +45,8 @@ class Capsule:
 
     @classmethod
     def from_keys(cls, half_length, radius) -> "Capsule":
+        """The capsule of core half-length ``half_length`` [m] and cap ``radius`` [m]; both must
+        be > 0 (ShapeError naming the key otherwise)."""
         if not half_length > 0:
             raise ShapeError("half_length", "must be > 0 m (a capsule with no straight part is a circle)")
         if not radius > 0:
@@ -52,18 +54,22 @@ class Capsule:
         return cls(half_length, radius)
 
     def parameters(self) -> dict:
+        """{"half_length": [m], "radius": [m]}, the problem-file keys."""
         return {"half_length": self.half_length, "radius": self.radius}
 
     @property
     def bounding_radius(self) -> float:
+        """half_length + radius: the distance of a cap's far end from the centre [m]."""
         return self.half_length + self.radius
 
     @property
     def area(self) -> float:
+        """The rectangle 2 half_length x 2 radius plus the two half discs [m^2]."""
         return 4.0 * self.half_length * self.radius + math.pi * self.radius**2
 
     @property
     def perimeter(self) -> float:
+        """The two flat sides (2 half_length each) plus the two semicircles [m]."""
         return 4.0 * self.half_length + 2.0 * math.pi * self.radius
 
     def _cap_point(self, psi):
@@ -82,11 +88,16 @@ class Capsule:
         return rx, ry, np.cos(psi_w), np.sin(psi_w), _wrap_s(psi)
 
     def support(self, angle, nx, ny):
+        """World offset (rx, ry) [m] of the cap point whose outward normal is -n, for the body
+        rotation ``angle`` [rad]: in the body frame, the centre of the cap on the side of -n plus
+        radius times -n (for n exactly normal to a flat side, that side's midpoint)."""
         ux, uy = rotate(-angle, -nx, -ny)   # outward normal in the body frame
         c = self.half_length * np.sign(ux)
         return rotate(angle, c + self.radius * ux, self.radius * uy)
 
     def outline(self, n: int = 200):
+        """Closed body-frame outline [m], shape (2 max(n // 2, 2) + 1, 2): n // 2 points on each
+        cap, joined by the straight sides."""
         k = max(n // 2, 2)
         right = np.linspace(-0.5 * np.pi, 0.5 * np.pi, k)
         left = right + np.pi
@@ -96,9 +107,13 @@ class Capsule:
         return np.vstack([xy, xy[:1]])
 
     def contact_group(self, s):
+        """The cap of each contact parameter s [rad]: 0 for the cap at -half_length
+        (s < pi/2), 1 for the one at +half_length."""
         return (np.asarray(s, dtype=float) >= 0.5 * np.pi).astype(int)
 
     def nlp_choice(self, s: float):
+        """For a start at s [rad]: the cap of s as ((centre x [m], radius [m]), that cap's range of
+        s in :data:`CAP_S` [rad], s); the NLP stays on one cap."""
         g = int(self.contact_group(s))
         centre = -self.half_length if g == 0 else self.half_length
         return (centre, self.radius), CAP_S[g], float(s)

@@ -31,35 +31,42 @@ class Ellipse:
 
     @classmethod
     def from_keys(cls, semi_axes) -> "Ellipse":
+        """The ellipse of ``semi_axes`` = (a, b) [m]; both must be > 0 (ShapeError otherwise)."""
         if not (semi_axes[0] > 0 and semi_axes[1] > 0):
             raise ShapeError("semi_axes", "both semi-axes must be > 0 m")
         return cls(*semi_axes)
 
     def parameters(self) -> dict:
+        """{"semi_axes": [a, b]} [m], the problem-file key."""
         return {"semi_axes": [self.a, self.b]}
 
     @property
     def bounding_radius(self) -> float:
+        """The larger semi-axis [m]."""
         return max(self.a, self.b)
 
     @property
     def area(self) -> float:
+        """pi a b [m^2]."""
         return math.pi * self.a * self.b
 
     @property
     def perimeter(self) -> float:
-        """Ramanujan's second approximation (exact for a circle; 4e-5 relative at a/b = 3)."""
+        """Perimeter [m] by Ramanujan's second approximation (exact for a circle; 4e-5 relative
+        at a/b = 3)."""
         a, b = self.a, self.b
         h = ((a - b) / (a + b)) ** 2
         return math.pi * (a + b) * (1 + 3 * h / (10 + math.sqrt(4 - 3 * h)))
 
     def boundary(self, s):
-        """gamma(s), counter-clockwise (eccentric anomaly s) [m]."""
+        """gamma(s) = (a cos s, b sin s) [m] in the body frame, counter-clockwise in the eccentric
+        anomaly s [rad] (numpy or CasADi)."""
         o = ops(s)
         return self.a * o.cos(s), self.b * o.sin(s)
 
     def normal_body(self, s):
-        """Inward unit normal (22) in the body frame: (-gamma_y', gamma_x') / |gamma'|."""
+        """Inward unit normal (22) in the body frame at eccentric anomaly s [rad]:
+        (-gamma_y', gamma_x') / |gamma'| = (-b cos s, -a sin s) / |.| (numpy or CasADi)."""
         o = ops(s)
         nx, ny = -self.b * o.cos(s), -self.a * o.sin(s)
         r = o.sqrt(nx * nx + ny * ny)
@@ -79,19 +86,26 @@ class Ellipse:
         return rx, ry, nx, ny, s
 
     def support(self, angle, nx, ny):
+        """World offset (rx, ry) [m] of the boundary point with outward normal -n for the body
+        rotation ``angle`` [rad], in closed form: with u = -n in the body frame,
+        gamma = (a^2 u_x, b^2 u_y) / sqrt(a^2 u_x^2 + b^2 u_y^2), rotated back (numpy or CasADi)."""
         ux, uy = rotate(-angle, -nx, -ny)  # outward normal in the body frame
         o = ops(ux, uy)
         k = o.sqrt(self.a**2 * ux**2 + self.b**2 * uy**2)
         return rotate(angle, self.a**2 * ux / k, self.b**2 * uy / k)
 
     def outline(self, n: int = 200):
+        """gamma at ``n`` eccentric anomalies evenly spaced over [0, 2 pi] (closed: the first point
+        repeats), shape (n, 2) [m]."""
         t = np.linspace(0, 2 * np.pi, n)
         return np.stack(self.boundary(t), axis=-1)
 
     def contact_group(self, s):
+        """All zeros: the boundary is smooth, so every contact is in one group."""
         return np.zeros(np.shape(s), dtype=int)
 
     def nlp_choice(self, s: float):
+        """((a, b) [m], (-inf, inf), s): the NLP's eccentric anomaly is unbounded, started at s [rad]."""
         return (self.a, self.b), (-np.inf, np.inf), float(s)
 
     @staticmethod
@@ -119,15 +133,18 @@ class Circle(Ellipse):
 
     @property
     def radius(self) -> float:
+        """Radius of the disc [m]."""
         return self.a
 
     @classmethod
     def from_keys(cls, radius) -> "Circle":
+        """The disc of ``radius`` [m] > 0 (ShapeError otherwise)."""
         if not radius > 0:
             raise ShapeError("radius", "must be > 0 m")
         return cls(radius)
 
     def parameters(self) -> dict:
+        """{"radius": r} [m], the problem-file key."""
         return {"radius": self.a}
 
     def __repr__(self) -> str:

@@ -52,12 +52,15 @@ class Polygon:
 
     @classmethod
     def from_keys(cls, vertices) -> "Polygon":
+        """The polygon of ``vertices`` [[x, y], ...] [m], which must be convex and
+        counter-clockwise (ShapeError with :func:`polygon_problem`'s reason otherwise)."""
         why = polygon_problem(vertices)
         if why:
             raise ShapeError("vertices", why)
         return cls(tuple(tuple(float(c) for c in p) for p in vertices))
 
     def parameters(self) -> dict:
+        """{"vertices": [[x, y], ...]} [m], the problem-file key."""
         return {"vertices": [list(p) for p in self.vertices]}
 
     @property
@@ -66,21 +69,25 @@ class Polygon:
 
     @property
     def bounding_radius(self) -> float:
+        """Distance of the farthest vertex from the centre of mass [m]."""
         return float(np.max(np.hypot(*self._v.T)))
 
     @property
     def area(self) -> float:
+        """Signed area by the shoelace formula [m^2] (positive: the vertices are counter-clockwise)."""
         x, y = self._v.T
         return 0.5 * float(np.sum(x * np.roll(y, -1) - np.roll(x, -1) * y))
 
     @property
     def perimeter(self) -> float:
+        """Sum of the edge lengths [m]."""
         v = self._v
         return float(np.sum(np.hypot(*(np.roll(v, -1, axis=0) - v).T)))
 
     def cones(self):
-        """Each vertex's normal cone in the body frame: (psi_in, turn), the angle of the inward
-        normal of the edge ending at the vertex and the exterior angle (0, pi) to the next one."""
+        """Each vertex's normal cone in the body frame: (psi_in, turn) [rad], arrays with one entry
+        per vertex, the angle of the inward normal of the edge ending at the vertex and the
+        exterior angle (0, pi) to the next one."""
         v = self._v
         e_in = v - np.roll(v, 1, axis=0)     # edge ending at vertex i
         e_out = np.roll(v, -1, axis=0) - v   # edge starting at vertex i
@@ -109,6 +116,8 @@ class Polygon:
         return rotate(angle, v[i, 0], v[i, 1])
 
     def outline(self, n: int = 0):
+        """The vertices, closed by repeating the first, shape (len(vertices) + 1, 2) [m]; ``n``
+        is ignored."""
         v = self._v
         return np.vstack([v, v[:1]])
 
