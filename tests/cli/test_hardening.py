@@ -54,3 +54,127 @@ def test_huge_or_meaningless_numbers_are_rejected_before_any_work(run, tmp_path,
     assert code == 2, (out, err)
     assert words in err and "Traceback" not in err and "Warning" not in err
     assert len(err.strip().splitlines()) == 1
+
+
+# --- counts, seeds and paths: refused before any work ---------------------------------------
+
+@pytest.mark.parametrize("argv, words", [
+    (["compare", "--random", "2", "--seed", "-1"], "argument --seed: -1: must be an integer in [0, "),
+    (["simulate", "--throws", "2", "--seed", "-1"], "argument --seed: -1: must be an integer in [0, "),
+    (["compare", "--random", "1000000000"], "argument --random: 1000000000: must be an integer in [0, 100000]"),
+    (["simulate", "--throws", "1000000000"], "argument --throws: 1000000000: must be an integer in [1, 100000]"),
+    (["poses", "--time", "0.39", "--plot", "{tmp}/p.png", "--plot-times", "0.3", "0.5", "100000"],
+     "--plot-times 0.3 0.5 100000: need START <= END and a whole COUNT in [1, 200]"),
+    (["poses", "--time", "0.39", "--plot-times", "0.3", "0.5", "3"], "--plot-times: applies to --plot only"),
+    (["compare", "--random", "2", "--csv", "{tmp}"], "is a directory; give a file name inside it"),
+    (["compare", "--random", "2", "--csv", "-"], "--csv -: give a file name"),
+    (["solve", "--plot", "{tmp}"], "--plot {tmp}: is a directory"),
+    (["solve", "--plot", "{tmp}/noext"], "unknown image format '(no extension)'"),
+    (["export", "--out", "{tmp}"], "--out {tmp}: is a directory"),
+    (["solve", "--planner", "nlp-free-time", "--hit-time", "0.39"],
+     "--hit-time 0.39: does not apply to --planner nlp-free-time, which chooses the hit time itself"),
+    (["solve", "--vertex-normals", "5"], "--vertex-normals 5: does not apply to shape = \"ellipse\""),
+    (["solve", str(EXAMPLES / "fig8b_hexagon.toml"), "--samples", "50"], "--samples 50: does not apply to shape = \"polygon\""),
+    (["solve", "--planner", "discretised-min-energy", "--policy", "earliest"], "whose scan policy is min-energy"),
+])
+def test_bad_counts_paths_and_conflicts_exit_2_at_once(run, tmp_path, argv, words):
+    code, out, err = run(*[a.replace("{tmp}", str(tmp_path)) for a in argv])
+    assert code == 2 and words.replace("{tmp}", str(tmp_path)) in err and "Traceback" not in err
+    assert out == ""   # nothing was planned or printed before the error
+
+
+def test_simulate_a_throw_that_never_comes_within_reach_says_so_in_one_line(run, tmp_path):
+    far = with_line("throw", "position", "[5.0, 3.0]").replace("velocity = [-2.8, 1.2]", "velocity = [1.0, 0.0]")
+    code, out, err = run("simulate", problem_file(tmp_path, far), "--throws", "2")
+    assert code == 1 and "nothing to simulate" in err and "never comes within the bat's reach" in err
+    assert "Traceback" not in err and len(err.strip().splitlines()) == 1
+
+
+def test_a_failed_write_leaves_the_old_file_and_no_temporary_file(tmp_path):
+    """A full disk in the middle of a write (simulated by a writer that fails after the first
+    bytes): the previous file is intact, nothing else is left in the directory, one-line error."""
+    from bat_opt.cli.common import UsageError, write_file
+
+    target = tmp_path / "rows.csv"
+    target.write_text("old contents\n")
+
+    def full_disk(f):
+        f.write(b"new, half")
+        raise OSError(28, "No space left on device")
+
+    with pytest.raises(UsageError, match=r"--csv .*rows.csv: cannot write \(No space left on device\)"):
+        write_file("--csv", target, full_disk)
+    assert target.read_text() == "old contents\n"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["rows.csv"]
+    write_file("--csv", target, "new contents\n")
+    assert target.read_text() == "new contents\n"
+
+
+@pytest.mark.parametrize("argv", [["solve", "--json"], ["export"], ["compare", "--random", "1"]])
+def test_a_full_standard_output_is_one_line_and_exit_2(argv):
+    import subprocess
+    import sys
+
+    with open("/dev/full", "w") as full:
+        r = subprocess.run([sys.executable, "-m", "bat_opt", *argv], stdout=full, stderr=subprocess.PIPE, text=True)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr.strip() == "bat-opt: error: cannot write standard output (No space left on device)"
+
+
+# --- answers that must not be silent nonsense -------------------------------------------------
+
+def test_poses_and_solve_agree_on_the_swing_branch(run):
+    """Fig. 7 at t = 0.45: the only feasible poses are mirrored; solve finds no pose in the swing's
+    branch, and poses now says so (and exits 1, as solve does) instead of listing them as if usable."""
+    fig7 = EXAMPLES / "fig7_polygon.toml"
+    code_p, out_p, _ = run("poses", fig7, "--time", "0.45")
+    code_s, out_s, _ = run("solve", fig7, "--hit-time", "0.45")
+    assert code_p == code_s == 1
+    assert "0 of them in the standard Theta_2 branch the swing runs in" in out_p and "mirrored" in out_p
+    assert "in the Theta_2 branch the swing runs in" in out_s
+
+
+def test_empty_statistics_print_none_not_nan(run, tmp_path):
+    far = with_line("throw", "position", "[5.0, 3.0]").replace("velocity = [-2.8, 1.2]", "velocity = [1.0, 0.0]")
+    code, out, _ = run("compare", problem_file(tmp_path, far), "--planners", "discretised,nlp")
+    assert code == 0 and "nan" not in out.lower() and "none" in out
+
+
+def test_export_with_the_nlp_planner_works_on_the_default_problem(run, tmp_path):
+    """The documented default command: the plan is made for the swing model Ruckig can follow."""
+    code, out, err = run("export", "--planner", "nlp", "--out", tmp_path / "x.csv")
+    assert code == 0, err
+    assert "planned with --swing-model jerk-limited" in out and "checks    all passed" in out
+    # an explicit choice is kept, and fails as it must
+    code, _, err = run("export", "--planner", "nlp", "--swing-model", "paper", "--out", tmp_path / "y.csv")
+    assert code == 1 and "plan with [model] swing = \"jerk-limited\"" in err
+
+
+@pytest.mark.parametrize("command, extra", [("solve", []), ("poses", ["--time", "0.39"]),
+                                            ("export", ["--out", "{tmp}/x.csv"]), ("compare", []),
+                                            ("simulate", ["--throws", "1", "--mode", "plan-once"])])
+def test_every_plot_says_where_it_went(run, tmp_path, command, extra):
+    argv = [command, str(EXAMPLES / "fig5_6_ellipse.toml"), *[e.replace("{tmp}", str(tmp_path)) for e in extra],
+            "--plot", str(tmp_path / "fig.png")]
+    code, out, err = run(*argv)
+    assert code in (0, 1), err
+    assert f"plot      {tmp_path / 'fig.png'}" in out + err
+    assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
+
+
+# --- help -------------------------------------------------------------------------------------
+
+def test_help_shows_every_option_with_a_line_its_default_and_the_exit_codes(capsys):
+    from bat_opt.cli import build_parser
+
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    for name, p in sub.choices.items():
+        for action in p._actions:
+            if action.option_strings and action.dest != "help":
+                assert action.help, f"{name} {action.option_strings[0]} has no help line"
+        text = p.format_help()
+        assert "exit codes: 0 a plan was found" in text, name
+    solve_help = sub.choices["solve"].format_help()
+    assert "(default: discretised)" in solve_help
+    assert "(default: 100)" in sub.choices["simulate"].format_help()
