@@ -19,8 +19,8 @@ import numpy as np
 from bat_opt.model import arm as arm_model
 from bat_opt.model.braking import braking_end
 from bat_opt.model.impact import impact_gain, nWn_arm, task_roots
-from bat_opt.model.swing import closest_feasible, lambdas, velocity_set
-from bat_opt.plan import Status
+from bat_opt.model.swing import closest_feasible, lambdas, timing, velocity_set
+from bat_opt.plan import Plan, Status
 from bat_opt.problem import Problem
 
 #: elimination counts, in the order the conditions are applied, with the unit each counts
@@ -167,6 +167,28 @@ def state_energy(problem: Problem, st: States, idx=slice(None)):
                             problem.model.energy, problem.model.gravity)
 
 
+#: contact samples evaluated at once, at most (hit times x contacts per hit time): the candidate
+#: arrays of one chunk then take some tens of MB, whatever the sampling and the scan length
+MAX_CHUNK_CONTACTS = 100_000
+
+
+def contacts_per_time(problem: Problem) -> int:
+    """Contact samples the object's shape gives at one hit time (its sampling setting)."""
+    shape, s = problem.object.shape, problem.planner
+    return int(shape.contacts(np.zeros(1), s.samples, s.vertex_normals)[0].shape[-1])
+
+
+def time_chunks(problem: Problem, times, most: int | None = None) -> list:
+    """``times`` split into consecutive chunks of at most ``most`` hit times and at most
+    :data:`MAX_CHUNK_CONTACTS` contact samples, so that :func:`evaluate`'s memory is bounded. The
+    candidates do not depend on the chunking: each hit time is evaluated on its own."""
+    times = np.atleast_1d(np.asarray(times, dtype=float))
+    step = max(1, MAX_CHUNK_CONTACTS // max(1, contacts_per_time(problem)))
+    if most is not None:
+        step = min(step, most)
+    return [times[i:i + step] for i in range(0, len(times), step)]
+
+
 def scan_times(problem: Problem):
     """Hit times of Algorithm 1: from the earliest the budget allows to the last in reach.
 
@@ -182,3 +204,22 @@ def scan_times(problem: Problem):
     t0 = np.ceil(max(t_in, P.task.planning_latency + dt) / dt - 1e-9) * dt
     n = int(np.floor((t_out - t0) / dt + 1e-9)) + 1 if t_out >= t0 else 0
     return t0 + dt * np.arange(n), window
+
+
+def state_plan(problem: Problem, st: States, i: int, planner: str, energy: float | None = None, **fields) -> Plan:
+    """Candidate ``i`` of ``st`` (a state with a feasible theta1_dot) as an unverified Plan of
+    ``planner``: its hit time, pose, rates, the timing of (27) with tau1 at the midpoint of (31),
+    its contact and energy [J] (computed if not given); ``fields`` set the rest."""
+    P = problem
+    t_hit = float(st.times[st.ti[i]])
+    q0 = P.task.initial_pose
+    th1, th2, th1d = float(st.theta1[i]), float(st.theta2[i]), float(st.theta1_dot[i])
+    th2d = float(st.lam1[i] + st.lam2[i] * th1d)
+    tau, tau1, tau2 = timing(th1 - q0[0], th2 - q0[1], th1d, th2d, *P.arm.phi, P.swing_budget(t_hit), P.swing_eps)
+    if energy is None:
+        energy = float(state_energy(P, st, np.array([i]))[0])
+    return Plan(Status.OK, planner, P.model.impact, P.model.energy, t_hit=t_hit, theta=(th1, th2),
+                theta_dot=(th1d, th2d), tau=float(tau), tau1=float(tau1), tau2=float(tau2), energy=float(energy),
+                contact_point=(float(st.px[i]), float(st.py[i])), contact_normal=(float(st.nx[i]), float(st.ny[i])),
+                v_bn=float(st.v_bn[i]), flight_time=float(st.flight_time[i]),
+                eta=(float(st.eta_a[i]), float(st.eta_b[i])), **fields)

@@ -96,6 +96,10 @@ class Plan:
     solver_status: str = ""         #: the numerical solver's own status (NLPs)
     iterations: int = 0             #: solver iterations of the chosen start (NLPs)
     starts: int = 0                 #: multi-start: solves run (NLPs)
+    #: NLPs: "refined" (the solver's point won) or "start kept" (a verified start was lower in energy
+    #: than every verified solver point, or the solver failed): an NLP never returns less than its
+    #: best start
+    refinement: str = ""
     violations: dict = field(default_factory=dict)   #: check -> amount by which it failed
     #: the solver's primal and dual solution, for warm-starting a neighbouring solve (NLPs)
     solver_state: dict = field(default_factory=dict, repr=False)
@@ -134,6 +138,7 @@ class Plan:
             d["solver_status"] = self.solver_status
             d["iterations"] = self.iterations
             d["starts"] = self.starts
+            d["refinement"] = self.refinement
         if not self.ok:
             d["reason"] = self.reason
             d["status_detail"] = self.status.value

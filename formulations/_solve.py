@@ -18,9 +18,13 @@ import time
 
 import numpy as np
 
-from dataclasses import replace
+import math
+from dataclasses import dataclass, replace
+from typing import Callable
 
-from bat_opt.candidates import States, state_energy
+from tqdm import tqdm
+
+from bat_opt.candidates import States, state_energy, state_plan
 from bat_opt.model.flight import FreeFlight
 from bat_opt.model.swing import timing
 from bat_opt.plan import Plan, Status
@@ -29,6 +33,8 @@ from bat_opt.verify import verify_plan
 from ._nlp import PARAMETERS, VARIABLES, Structure, build
 
 START_STRATEGIES = ("best", "branches", "all")
+#: a progress bar over the starts appears (on a terminal only) once a solve has run this long [s]
+PROGRESS_DELAY = 2.0
 
 
 def structure(problem, free_time: bool, warm: bool = False) -> Structure:
@@ -68,34 +74,83 @@ def bounds(problem, free_time: bool, s_bounds, t_bounds):
     return np.array(lo), np.array(hi)
 
 
-def select_starts(problem, st: States, strategy: str, time_index=None, limit: int = 6):
-    """Indices of the states to start from (see the module docstring)."""
-    if strategy not in START_STRATEGIES:
-        raise ValueError(f"starts {strategy!r}: expected one of {', '.join(START_STRATEGIES)}")
-    pool = np.arange(len(st.theta1)) if time_index is None else np.flatnonzero(st.ti == time_index)
-    feasible = pool[st.feasible[pool]]
+#: groups of the "branches" strategy, at most
+MAX_GROUPS = 6
+#: a verified start replaces the solver's point only if it is lower in energy by more than this
+#: [J]: the solver's own tolerance, so that a converged point is not replaced by its start
+KEEP_TOL = 1e-9
+
+
+@dataclass(frozen=True)
+class Start:
+    """One start of the multi-start: the NLP's initial point and what it came from."""
+
+    z0: np.ndarray              #: initial point (VARIABLES order)
+    shape_params: tuple         #: the contact parametrisation's two numbers
+    s_bounds: tuple             #: bounds of the contact variable
+    t: float                    #: hit time [s]
+    key: tuple = ()             #: (configuration, root, branch, contact group)
+    energy: float = math.inf    #: E of the discretised state [J]; inf if its theta1_dot is infeasible
+    #: the start as an unverified Plan (None: it is no plan), kept if no solver point beats it
+    plan: Callable | None = None
+
+
+def _keys(problem, st: States, idx):
+    groups_of = problem.object.shape.contact_group(st.s[idx])
+    return [(int(st.config[i]), int(st.root[i]), int(st.branch[i]), int(g)) for i, g in zip(idx, groups_of)]
+
+
+def _starts(problem, st: States, strategy: str, limit: int, free_time: bool):
+    """The starts one chunk of candidates offers (see the module docstring), best first."""
+    pool = np.arange(len(st.theta1))
+    feasible = pool[st.feasible]
     if len(feasible) == 0:
         # no discretised state has a feasible velocity: try one pose per group anyway, the NLP
         # may find a velocity the sampling missed
-        feasible, energy = pool, np.zeros(len(pool))
+        feasible, energy = pool, np.full(len(pool), math.inf)
     else:
         energy = state_energy(problem, st, feasible)
-    if len(feasible) == 0:
-        return []
-    order = feasible[np.argsort(energy, kind="stable")]
+    order = np.argsort(energy, kind="stable")
+    idx, energy = feasible[order], energy[order]
+    keys = _keys(problem, st, idx)
+    chosen = []
     if strategy == "best":
-        return [int(order[0])]
+        chosen = [0] if len(idx) else []
+    elif strategy == "all":
+        chosen = list(range(len(idx)))
+    else:
+        seen = set()
+        for k, key in enumerate(keys):   # best first, so the first state seen of a group is its best
+            if key not in seen:
+                seen.add(key)
+                chosen.append(k)
+        chosen = chosen[:limit]
+    return [initial_point(problem, st, int(idx[k]), free_time, keys[k], float(energy[k])) for k in chosen]
+
+
+def collect_starts(problem, chunks, strategy: str, free_time: bool, limit: int = MAX_GROUPS) -> list:
+    """The starts of every chunk of candidates (bat_opt.candidates.evaluate over time chunks),
+    merged as one evaluation would have chosen them: the best per group over all chunks."""
+    if strategy not in START_STRATEGIES:
+        raise ValueError(f"starts {strategy!r}: expected one of {', '.join(START_STRATEGIES)}")
+    starts = [s for st in chunks for s in _starts(problem, st, strategy, limit, free_time)]
+    if any(math.isfinite(s.energy) for s in starts):
+        starts = [s for s in starts if math.isfinite(s.energy)]
+    starts.sort(key=lambda s: s.energy)   # stable: the earlier chunk first among equals
+    if strategy == "best":
+        return starts[:1]
     if strategy == "all":
-        return [int(i) for i in order]
-    groups_of = problem.object.shape.contact_group(st.s)
-    groups = {}
-    for i in order:  # best first, so the first state seen of a group is its best
-        key = (int(st.config[i]), int(st.root[i]), int(st.branch[i]), int(groups_of[i]))
-        groups.setdefault(key, int(i))
-    return list(groups.values())[:limit]
+        return starts
+    out, seen = [], set()
+    for s in starts:
+        if s.key not in seen:
+            seen.add(s.key)
+            out.append(s)
+    return out[:limit]
 
 
-def initial_point(problem, st: States, i: int, free_time: bool):
+def initial_point(problem, st: States, i: int, free_time: bool, key=(), energy=math.inf) -> Start:
+    """The NLP start from candidate ``i`` of ``st`` (its rates clipped into Omega if infeasible)."""
     t = float(st.times[st.ti[i]])
     shape_params, s_bounds, s0 = problem.object.shape.nlp_choice(float(st.s[i]))
     th1, th2 = float(st.theta1[i]), float(st.theta2[i])
@@ -109,7 +164,10 @@ def initial_point(problem, st: States, i: int, free_time: bool):
     guess = [v if np.isfinite(v) else 0.0 for v in guess]
     if free_time:
         guess.append(t)
-    return np.array(guess), shape_params, s_bounds, t
+    feasible = bool(st.feasible[i])
+    plan = (lambda planner: state_plan(problem, st, i, planner, energy)) if feasible else None
+    return Start(np.array(guess), tuple(shape_params), tuple(s_bounds), t, tuple(key), energy if feasible else math.inf,
+                 plan)
 
 
 def solve_once(problem, built, z0, p, lbx, ubx, lam_x=None, lam_g=None):
@@ -149,37 +207,61 @@ def to_plan(problem, built, sol, stats, p, free_time: bool, planner: str, lbx, u
 
 
 def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0), t_start=None,
-            warm=None) -> Plan:
-    """Solve from every start; the lowest-energy plan that passes verification wins."""
+            warm=None, fallbacks=()) -> Plan | None:
+    """Solve from every start; the lowest-energy verified plan wins, among the solver's points and
+    the starts themselves (and ``fallbacks``, verified plans of other planners): the NLP never
+    returns less than its best start. Returns None if there was no start."""
     t_start = time.perf_counter() if t_start is None else t_start
     st_cold = structure(problem, free_time)
-    best, failures, n = None, [], 0
-    for z0, shape_params, s_bounds, t in starts:
-        use_warm = warm is not None and warm.get("shape_params") == tuple(shape_params)
+    best, failures, statuses = None, [], []
+    for start in tqdm(starts, desc="starts", unit="solve", delay=PROGRESS_DELAY, disable=None, leave=False):
+        use_warm = warm is not None and warm.get("shape_params") == tuple(start.shape_params)
         built = build(structure(problem, free_time, warm=use_warm)) if use_warm else build(st_cold)
-        p = parameters(problem, t, shape_params)
-        lbx, ubx = bounds(problem, free_time, s_bounds, t_bounds)
+        p = parameters(problem, start.t, start.shape_params)
+        lbx, ubx = bounds(problem, free_time, start.s_bounds, t_bounds)
         if use_warm:
             sol, stats = solve_once(problem, built, warm["x"], p, lbx, ubx, warm["lam_x"], warm["lam_g"])
         else:
-            sol, stats = solve_once(problem, built, z0, p, lbx, ubx)
-        n += 1
+            sol, stats = solve_once(problem, built, start.z0, p, lbx, ubx)
+        statuses.append((stats.get("return_status", ""), int(stats.get("iter_count", 0))))
         if sol is None:
             failures.append(stats["return_status"])
             continue
-        plan = to_plan(problem, built, sol, stats, p, free_time, planner, lbx, ubx, shape_params, s_bounds)
+        plan = to_plan(problem, built, sol, stats, p, free_time, planner, lbx, ubx, start.shape_params,
+                       start.s_bounds)
         if plan.ok and (best is None or plan.energy < best.energy):
             best = plan
         elif not plan.ok:
             failures.append(plan.reason)
+    n = len(statuses)
+    if n == 0 and not fallbacks:
+        return None
+    best = replace(best, refinement="refined") if best is not None else None
+    kept = _best_start(problem, starts, statuses, fallbacks, planner, best)
+    best = kept or best
     if best is None:
-        base = dict(planner=planner, impact_model=problem.model.impact, energy_model=problem.model.energy)
-        if n == 0:
-            return None
         reason = "; ".join(sorted(set(failures)))[:500]
-        best = Plan(Status.SOLVER_FAILED, reason=f"no start converged to a verified plan ({n} starts: {reason})",
-                    solver_status=failures[0] if failures else "", **base)
+        best = Plan(Status.SOLVER_FAILED, planner, problem.model.impact, problem.model.energy,
+                    reason=f"no start converged to a verified plan ({n} starts: {reason})",
+                    solver_status=failures[0] if failures else "")
     return replace(best, starts=n, solve_time_s=time.perf_counter() - t_start)
+
+
+def _best_start(problem, starts, statuses, fallbacks, planner, best):
+    """The lowest-energy start (or fallback plan) that verifies and is lower in energy than the
+    solver's best point by more than KEEP_TOL, as a plan marked "start kept"; None if none is."""
+    cands = [(s.energy, k, s) for k, s in enumerate(starts) if s.plan is not None]
+    cands += [(f.energy, None, f) for f in fallbacks if f.ok]
+    for energy, k, c in sorted(cands, key=lambda c: c[0]):
+        if best is not None and not energy < best.energy - KEEP_TOL:
+            return None
+        plan = verify_plan(problem, c.plan(planner)) if k is not None else replace(c, planner=planner)
+        if plan.ok:
+            status, iterations = statuses[k] if k is not None and k < len(statuses) else (
+                best.solver_status if best is not None else (statuses[0][0] if statuses else ""), 0)
+            return replace(plan, refinement="start kept", solver_status=status or "not solved",
+                           iterations=iterations)
+    return None
 
 
 def prepare(problem, free_time: bool) -> None:

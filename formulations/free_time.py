@@ -11,10 +11,10 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, replace
 
-from bat_opt.candidates import evaluate, scan_times
+from bat_opt.candidates import evaluate, scan_times, time_chunks
 from bat_opt.planners.base import get_planner, options_error, register
 
-from formulations._solve import START_STRATEGIES, best_of, initial_point, prepare, select_starts
+from formulations._solve import START_STRATEGIES, best_of, collect_starts, prepare
 
 NAME = "nlp-free-time"
 #: contact samples of the discretised scan that seeds the starts (benchmarks/ measures the
@@ -37,22 +37,28 @@ class FreeTimeOptions:
 
 
 def solve(problem, options: FreeTimeOptions | None = None, warm=None):
-    """Plan the minimum-energy hit over hit times and states; returns a verified Plan."""
+    """Plan the minimum-energy hit over hit times and states; returns a verified Plan, never
+    higher in energy than the discretised planner's earliest-time plan (it is a feasible point of
+    this problem: it is one of the starts, and kept if no solver point beats it)."""
     o = options or FreeTimeOptions()
     t0 = time.perf_counter()
+    problem = problem.with_task(hit_time=None)
     P = problem if o.samples is None else problem.with_settings(samples=o.samples)
     times, window = scan_times(P)
-    min_energy = get_planner("discretised-min-energy")
     if window is None or len(times) == 0:
-        return replace(min_energy.solve(P.with_task(hit_time=None)), planner=NAME)
-    st = evaluate(P, times)
-    idx = select_starts(P, st, o.starts)
-    if not idx:
-        fail = min_energy.solve(P.with_task(hit_time=None))
+        return replace(get_planner("discretised-min-energy").solve(P), planner=NAME)
+    starts = collect_starts(P, (evaluate(P, chunk) for chunk in time_chunks(P, times)), o.starts, free_time=True)
+    # the paper's plan, at the problem's own sampling
+    earliest = get_planner("discretised").solve(problem)
+    fallbacks = ()
+    if earliest.ok:
+        fallbacks = (earliest,)
+        starts += collect_starts(problem, [evaluate(problem, [earliest.t_hit])], "best", free_time=True)
+    if not starts:
+        fail = get_planner("discretised-min-energy").solve(P)
         return replace(fail, planner=NAME, solve_time_s=time.perf_counter() - t0)
     t_lo = max(window[0], P.task.planning_latency)
-    pts = [initial_point(P, st, i, free_time=True) for i in idx]
-    return best_of(P, pts, True, NAME, t_bounds=(t_lo, window[1]), t_start=t0)
+    return best_of(P, starts, True, NAME, t_bounds=(t_lo, window[1]), t_start=t0, fallbacks=fallbacks)
 
 
 class FreeTimePlanner:

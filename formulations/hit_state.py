@@ -16,7 +16,7 @@ from dataclasses import dataclass, replace
 from bat_opt.candidates import evaluate
 from bat_opt.planners.base import get_planner, options_error, register
 
-from formulations._solve import START_STRATEGIES, best_of, initial_point, prepare, select_starts
+from formulations._solve import START_STRATEGIES, Start, best_of, collect_starts, prepare
 
 NAME = "nlp"
 
@@ -58,17 +58,15 @@ def solve(problem, options: HitStateOptions | None = None, warm=None):
             return replace(scan, planner=NAME)
         t = scan.t_hit
     if warm is not None:
-        pts = [(warm["x"], warm["shape_params"], warm["s_bounds"], t)]
-        plan = best_of(P, pts, False, NAME, t_start=t0, warm=warm)
+        start = Start(warm["x"], warm["shape_params"], warm["s_bounds"], t)
+        plan = best_of(P, [start], False, NAME, t_start=t0, warm=warm)
         if plan is not None and plan.ok:
             return plan
-    st = evaluate(P, [t])
-    idx = select_starts(P, st, o.starts)
-    if not idx:
+    starts = collect_starts(P, [evaluate(P, [t])], o.starts, free_time=False)
+    if not starts:
         fail = discretised.solve(P, discretised.Options(hit_time=t))
         return replace(fail, planner=NAME, solve_time_s=time.perf_counter() - t0)
-    pts = [initial_point(P, st, i, free_time=False) for i in idx]
-    return best_of(P, pts, False, NAME, t_start=t0)
+    return best_of(P, starts, False, NAME, t_start=t0)
 
 
 class HitStatePlanner:

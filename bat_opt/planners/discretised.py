@@ -15,14 +15,19 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from bat_opt.candidates import CONDITIONS, evaluate, scan_times, state_energy
-from bat_opt.model.swing import timing
+from tqdm import tqdm
+
+from bat_opt.candidates import CONDITIONS, evaluate, scan_times, state_energy, state_plan, time_chunks
 from bat_opt.plan import Plan, Status
 from bat_opt.planners.base import options_error, register
 from bat_opt.problem import POLICIES, Problem
 from bat_opt.verify import verify_plan
 
 PLANNER = "discretised"
+#: hit times the earliest-time scan evaluates at once: it stops at the first chunk with a plan
+EARLIEST_CHUNK = 16
+#: a progress bar appears (on a terminal only) once a scan has run this long [s]
+PROGRESS_DELAY = 2.0
 
 
 def _reason(removed_total: dict, contacts_total: int, status: Status) -> str:
@@ -83,33 +88,35 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
             times = times[times >= scan_from - 1e-12][:max_hit_times]
             if len(times) == 0:
                 return fail(Status.NO_TIME, f"no hit time left to scan after t = {scan_from:.3f} s")
-        step = 16 if policy == "earliest" else len(times)
-        chunks = [times[i:i + step] for i in range(0, len(times), step)]
+        chunks = time_chunks(P, times, EARLIEST_CHUNK if policy == "earliest" else None)
 
     removed_total: dict = {}
     contacts_total = 0
     scanned = 0
-    best = None
-    for chunk in chunks:
+    best = None    # (states, index, energy)
+    for chunk in tqdm(chunks, desc="hit times", unit="chunk", delay=PROGRESS_DELAY, disable=None, leave=False):
         st = evaluate(P, chunk)
         scanned += len(chunk)
         contacts_total += st.contacts * len(chunk)
-        per_time = st.per_time()
-        good = per_time >= P.planner.min_feasible
+        good = st.per_time() >= P.planner.min_feasible
         if good.any():
             if policy == "earliest":
-                t_idx = int(np.argmax(good))
-                pick = st.feasible & (st.ti == t_idx)
+                pick = st.feasible & (st.ti == int(np.argmax(good)))
             else:
                 pick = st.feasible & good[st.ti]
             E = np.where(pick, state_energy(P, st), np.inf)
             i = int(np.argmin(E))
-            best = (st, i, float(E[i]))
-            for name, v in st.removed.items():  # counts at the chosen hit time
-                removed_total[name] = int(np.asarray(v)[st.ti[i]]) if np.ndim(v) else int(v)
-            break
-        for name, v in st.removed.items():
-            removed_total[name] = removed_total.get(name, 0) + int(np.sum(v))
+            if best is None or E[i] < best[2]:   # ties keep the earlier chunk, as one argmin would
+                best = (st, i, float(E[i]))
+            if policy == "earliest":
+                break
+        if best is None or best[0] is not st:
+            for name, v in st.removed.items():
+                removed_total[name] = removed_total.get(name, 0) + int(np.sum(v))
+    if best is not None:
+        st, i, _ = best
+        removed_total = {name: int(np.asarray(v)[st.ti[i]]) if np.ndim(v) else int(v)   # at the chosen time
+                         for name, v in st.removed.items()}
 
     if best is None:
         if hit_time is not None:
@@ -121,20 +128,8 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
         return fail(status, _reason(removed_total, contacts_total, status), removed_total, scanned)
 
     st, i, E = best
-    t_hit = float(st.times[st.ti[i]])
-    q0 = P.task.initial_pose
-    th1, th2, th1d = float(st.theta1[i]), float(st.theta2[i]), float(st.theta1_dot[i])
-    th2d = float(st.lam1[i] + st.lam2[i] * th1d)
-    d1, d2 = P.arm.phi
-    tau, tau1, tau2 = timing(th1 - q0[0], th2 - q0[1], th1d, th2d, d1, d2, P.swing_budget(t_hit), P.swing_eps)
-    result = Plan(
-        Status.OK, t_hit=t_hit, theta=(th1, th2), theta_dot=(th1d, th2d),
-        tau=float(tau), tau1=float(tau1), tau2=float(tau2), energy=E,
-        contact_point=(float(st.px[i]), float(st.py[i])), contact_normal=(float(st.nx[i]), float(st.ny[i])),
-        v_bn=float(st.v_bn[i]), flight_time=float(st.flight_time[i]), eta=(float(st.eta_a[i]), float(st.eta_b[i])),
-        eliminated=removed_total, feasible_states=int(st.per_time()[st.ti[i]]), hit_times_scanned=scanned,
-        **base,
-    )
+    result = state_plan(P, st, i, PLANNER, E, eliminated=removed_total,
+                        feasible_states=int(st.per_time()[st.ti[i]]), hit_times_scanned=scanned)
     result = verify_plan(P, result)
     return replace(result, solve_time_s=time.perf_counter() - t_start)
 

@@ -118,8 +118,25 @@ def test_object_never_in_reach_is_a_status():
     assert solve(P, "nlp", hit_time=0.4).status is Status.OUT_OF_REACH
 
 
-def test_solver_failure_is_a_plan_with_the_solver_status(monkeypatch):
+def test_a_failed_solve_keeps_the_verified_start_and_says_so(monkeypatch):
+    """Ipopt stopped after one iteration: the NLP returns its best start (the discretised optimum
+    at that hit time), marked "start kept" with Ipopt's status, never less than it."""
     monkeypatch.setitem(_nlp.IPOPT_OPTIONS, "ipopt", {**_nlp.IPOPT_OPTIONS["ipopt"], "max_iter": 1})
+    _nlp.build.cache_clear()
+    try:
+        r = solve(default_problem(), "nlp", hit_time=0.39)
+    finally:
+        _nlp.build.cache_clear()
+    d = discretised_plan(default_problem(), hit_time=0.39)
+    assert r.ok and r.refinement == "start kept" and r.solver_status == "Maximum_Iterations_Exceeded"
+    assert r.energy == pytest.approx(d.energy, abs=1e-12) and r.theta == pytest.approx(d.theta, abs=1e-12)
+
+
+def test_solver_failure_without_a_verified_start_is_a_plan_with_the_solver_status(monkeypatch):
+    from formulations import _solve
+
+    monkeypatch.setitem(_nlp.IPOPT_OPTIONS, "ipopt", {**_nlp.IPOPT_OPTIONS["ipopt"], "max_iter": 1})
+    monkeypatch.setattr(_solve, "_best_start", lambda *a: None)   # as if no start verified
     _nlp.build.cache_clear()
     try:
         r = solve(default_problem(), "nlp", hit_time=0.39)
