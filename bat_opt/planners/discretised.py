@@ -96,12 +96,12 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
     best = None    # (states, index, energy)
     for chunk in tqdm(chunks, desc="hit times", unit="chunk", delay=PROGRESS_DELAY, disable=None, leave=False):
         st = evaluate(P, chunk)
-        scanned += len(chunk)
         contacts_total += st.contacts * len(chunk)
         good = st.per_time() >= P.planner.min_feasible
         if good.any():
             if policy == "earliest":
-                pick = st.feasible & (st.ti == int(np.argmax(good)))
+                first = int(np.argmax(good))
+                pick = st.feasible & (st.ti == first)
             else:
                 pick = st.feasible & good[st.ti]
             E = np.where(pick, state_energy(P, st), np.inf)
@@ -109,7 +109,10 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
             if best is None or E[i] < best[2]:   # ties keep the earlier chunk, as one argmin would
                 best = (st, i, float(E[i]))
             if policy == "earliest":
+                # Algorithm 1 stops at the first usable hit time: the count is the scan's, not the chunk's
+                scanned += first + 1
                 break
+        scanned += len(chunk)
         if best is None or best[0] is not st:
             for name, v in st.removed.items():
                 removed_total[name] = removed_total.get(name, 0) + int(np.sum(v))
