@@ -142,3 +142,14 @@ def test_the_checker_sees_a_violation(tmp_path):
     assert not _allowed("bat_opt.planners.discretised", "bat_opt.trajectory.commands")
     assert not _allowed("formulations._nlp", "bat_opt.planners.discretised")
     assert _allowed("formulations._nlp", "bat_opt.model.arm")
+
+
+if __name__ == "__main__":
+    # python tests/test_architecture.py: the measured arrows, layer by layer
+    layers = {}
+    for src, dsts in GRAPH.items():
+        for dst in dsts:
+            if _layer(dst) != _layer(src):
+                layers.setdefault(_layer(src), set()).add(_layer(dst))
+    for layer in sorted(ALLOWED, key=lambda l: len(ALLOWED[l])):
+        print(f"{layer:<13} imports {', '.join(sorted(layers.get(layer, ()))) or 'nothing else of bat_opt'}")

@@ -464,11 +464,16 @@ def format_summary(summaries, paper_key=None) -> str:
     """A text table of :func:`summarize` results, one row per summary, with the paper's Table II
     row for ``paper_key`` (a key of :data:`PAPER_TABLE_II`) if given, then one line of planning
     times [ms] and target errors [cm] per summary."""
+    def num(v, spec, unit=""):
+        """A number with its unit, or "none" where nothing was measured (no plan, no frame)."""
+        return f"{v:{spec}}{unit}" if v is not None and math.isfinite(v) else "none"
+
     lines = []
     head = f"{'':<22}" + "".join(f"{c:>16}" for c in CATEGORIES)
     lines.append(head)
     for s in summaries:
-        row = "".join(f"{s['table_ii'][c]['count']:>7} ({s['table_ii'][c]['percent']:5.1f}%)" for c in CATEGORIES)
+        row = "".join(f"{s['table_ii'][c]['count']:>7} ({num(s['table_ii'][c]['percent'], '5.1f', '%'):>6})"
+                      for c in CATEGORIES)
         lines.append(f"{s['label']:<22}{row}")
     if paper_key in PAPER_TABLE_II:
         t = PAPER_TABLE_II[paper_key]
@@ -477,10 +482,12 @@ def format_summary(summaries, paper_key=None) -> str:
         lines.append(f"{'paper, ' + paper_key:<22}{row}")
     for s in summaries:
         pt = s["planning_time_ms"]
+        err = s["median_target_error_m"]
         lines.append(f"{s['label']}: {s['planned']} of {s['throws']} throws planned (no plan: "
-                     f"{100 * s['no_plan_fraction']:.1f} %); planning time per frame median {pt['median']:.2f} ms, "
-                     f"p95 {pt['p95']:.2f} ms over {pt['frames']} frames; median target error "
-                     f"{s['median_target_error_m'] * 100:.1f} cm; misses by source: "
+                     f"{num(100 * s['no_plan_fraction'], '.1f', ' %')}); planning time per frame median "
+                     f"{num(pt['median'], '.2f', ' ms')}, p95 {num(pt['p95'], '.2f', ' ms')} over {pt['frames']} frames; "
+                     f"median target error {num(err * 100 if err is not None else None, '.1f', ' cm')}; "
+                     "misses by source: "
                      + (", ".join(f"{k} {v}" for k, v in sorted(s["miss_sources"].items())) or "none"))
     return "\n".join(lines)
 

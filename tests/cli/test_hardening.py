@@ -178,3 +178,11 @@ def test_help_shows_every_option_with_a_line_its_default_and_the_exit_codes(caps
     solve_help = sub.choices["solve"].format_help()
     assert "(default: discretised)" in solve_help
     assert "(default: 100)" in sub.choices["simulate"].format_help()
+
+
+def test_a_simulation_without_any_plan_prints_none_not_nan(run, tmp_path):
+    """No throw can be planned with a crawling arm: the summary says none, never nan%."""
+    slow = with_line("arm", "omega", "[0.01, 0.01]")
+    code, out, err = run("simulate", problem_file(tmp_path, slow), "--throws", "2", "--mode", "plan-once")
+    assert code == 0, err
+    assert "nan" not in out.lower() and "0 of 2 throws planned" in out and "median target error none" in out
