@@ -58,9 +58,11 @@ class States:
 
     @property
     def feasible(self):
+        """Which candidates have a feasible theta1_dot, (S,) bool."""
         return np.isfinite(self.theta1_dot)
 
     def per_time(self, mask=None):
+        """Feasible candidates (or those of ``mask``) per hit time, (T,) int."""
         m = self.feasible if mask is None else mask
         return np.bincount(self.ti[m], minlength=len(self.times))
 

@@ -42,6 +42,7 @@ class ObjectSpec:
 
 @dataclass(frozen=True)
 class Task:
+    """What the hit must achieve, and when planning starts."""
     target: tuple[float, float]                    #: d [m]
     restitution: float = 0.8                       #: energetic coefficient e, Sec. II-B
     initial_pose: tuple[float, float] = (0.0, 3.0)  #: arm at rest here at t = 0 [rad]
@@ -51,6 +52,7 @@ class Task:
 
 @dataclass(frozen=True)
 class Model:
+    """Which model of the paper each part uses (docs/model.md, secs. 4-6)."""
     impact: str = "rigid"    #: "rigid" (exact J M^-1 J^T) | "paper" (the printed W)
     energy: str = "rigid"    #: "rigid" (1/2 qdot^T M qdot + U) | "paper" (the printed T_i)
     gravity: float = GRAVITY  #: [m/s^2]
@@ -62,6 +64,7 @@ class Model:
 
 @dataclass(frozen=True)
 class PlannerSettings:
+    """How the discretised planner samples and scans (Algorithm 1)."""
     #: contact samples on the n_x > 0 half of a smooth boundary. benchmarks/sampling_tradeoff.py
     #: measures energy ~ 49 J / N above the dense optimum and ~0.94 ms per hit time at 400, 1.1 ms
     #: at 800: 400 is the largest count inside the 1 ms per hit time budget (README, "Speed")
@@ -149,6 +152,7 @@ class Problem:
 
     @property
     def theta2_limits(self) -> tuple[float, float]:
+        """Theta_2 of the swing's branch [rad]."""
         return self.arm.theta2_limits(self.branch)
 
     @property
@@ -165,6 +169,7 @@ class Problem:
         return replace(self, planner=_build(PlannerSettings, data, "planner", _PLANNER))
 
     def with_task(self, **changes) -> "Problem":
+        """A copy with task fields changed (validated like the file's)."""
         data = {f.name: getattr(self.task, f.name) for f in fields(Task)}
         data.update(changes)
         return replace(self, task=_check_task(_build(Task, data, "task", _TASK)))

@@ -69,6 +69,8 @@ class Structure:
 
 @dataclass
 class Built:
+    """A built solver with its constraint bounds and names, and the function that evaluates
+    the contact and the energy at a point."""
     solver: ca.Function
     n_x: int
     n_g: int

@@ -38,6 +38,7 @@ PROGRESS_DELAY = 2.0
 
 
 def structure(problem, free_time: bool, warm: bool = False) -> Structure:
+    """What the solver for ``problem`` is built for (shape, models, arm, warm, brake)."""
     return Structure(type(problem.object.shape), free_time, problem.model.impact, problem.model.energy, problem.arm, warm,
                      problem.planner.brake)
 
@@ -64,6 +65,8 @@ def parameters(problem, t_fixed: float, shape_params) -> np.ndarray:
 
 
 def bounds(problem, free_time: bool, s_bounds, t_bounds):
+    """Variable bounds (lbx, ubx): the contact variable, Theta, Omega, nonnegative timings, and
+    the hit-time window [s] in the free-time formulation."""
     arm = problem.arm
     (w1, w2) = arm.omega
     lo = [s_bounds[0], arm.theta1_range[0], problem.theta2_limits[0], -w1, -w2, 0.0, 0.0, 0.0, 0.0]
@@ -171,6 +174,7 @@ def initial_point(problem, st: States, i: int, free_time: bool, key=(), energy=m
 
 
 def solve_once(problem, built, z0, p, lbx, ubx, lam_x=None, lam_g=None):
+    """One Ipopt solve: (solution or None, stats); CasADi's errors become a failed status."""
     args = dict(x0=np.clip(z0, lbx, ubx), p=p, lbx=lbx, ubx=ubx, lbg=built.lbg, ubg=built.ubg)
     if lam_x is not None:
         args.update(lam_x0=lam_x, lam_g0=lam_g)
@@ -182,6 +186,7 @@ def solve_once(problem, built, z0, p, lbx, ubx, lam_x=None, lam_g=None):
 
 
 def to_plan(problem, built, sol, stats, p, free_time: bool, planner: str, lbx, ubx, shape_params, s_bounds) -> Plan:
+    """A solver point as a verified Plan (SOLVER_FAILED when Ipopt did not succeed)."""
     z = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)  # undo Ipopt's 1e-8 bound relaxation
     names = VARIABLES if free_time else VARIABLES[:-1]
     v = dict(zip(names, z))

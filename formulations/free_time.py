@@ -62,6 +62,7 @@ def solve(problem, options: FreeTimeOptions | None = None, warm=None):
 
 
 class FreeTimePlanner:
+    """The registry's ``nlp-free-time``: the hit state and the hit time as one NLP."""
     name = NAME
     Options = FreeTimeOptions
     warm_start = False
@@ -71,10 +72,12 @@ class FreeTimePlanner:
 
     @staticmethod
     def solve(problem, options=None, warm=None):
+        """See :func:`solve`."""
         return solve(problem, options, warm)
 
     @staticmethod
     def prepare(problem) -> None:
+        """Build the free-time solvers of this problem's structure."""
         prepare(problem, free_time=True)
 
 

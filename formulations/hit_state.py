@@ -70,6 +70,7 @@ def solve(problem, options: HitStateOptions | None = None, warm=None):
 
 
 class HitStatePlanner:
+    """The registry's ``nlp``: the hit state at a fixed hit time as one NLP."""
     name = NAME
     Options = HitStateOptions
     warm_start = True
@@ -79,10 +80,12 @@ class HitStatePlanner:
 
     @staticmethod
     def solve(problem, options=None, warm=None):
+        """See :func:`solve`."""
         return solve(problem, options, warm)
 
     @staticmethod
     def prepare(problem) -> None:
+        """Build the fixed-time solvers of this problem's structure."""
         prepare(problem, free_time=False)
 
 

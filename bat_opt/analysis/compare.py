@@ -29,6 +29,7 @@ REFERENCE_LABELS = {"discretised": "discretised, earliest hit time",
 
 @dataclass
 class Row:
+    """One row of a comparison: a planner's answer on one problem (energy [J], times [s])."""
     problem: str
     planner: str
     status: str
@@ -95,6 +96,9 @@ def _stats(x):
 
 
 def summarize(rows, planners) -> dict:
+    """Per planner: plans found, solve times [ms] and target errors [m]; per comparison
+    (``compares_with`` of the registry): how often a planner is better, equal or worse in energy
+    than its reference where the reference has a plan, and by how much [J]."""
     by = {}
     for r in rows:
         by.setdefault(r.planner, {})[r.problem] = r
@@ -177,4 +181,5 @@ def format_summary(summary: dict) -> str:
 
 
 def rows_as_dicts(rows):
+    """The rows as JSON-ready dicts (NaN as None)."""
     return [json_value(asdict(r)) for r in rows]

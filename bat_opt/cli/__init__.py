@@ -23,6 +23,7 @@ COMMANDS = (solve, poses, compare, export, simulate)
 
 
 def build_parser() -> Parser:
+    """The argument parser of every subcommand."""
     ap = Parser(prog="bat-opt", description="Plan how a 2-DOF arm bats a flying 2D object to a target.")
     ap.add_argument("--version", action="version", version=f"bat-opt {__version__}")
     sub = ap.add_subparsers(dest="command", required=True, parser_class=Parser)

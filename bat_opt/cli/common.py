@@ -47,6 +47,7 @@ class Parser(argparse.ArgumentParser):
         super().__init__(*args, **kwargs)
 
     def error(self, message):  # argparse's own usage errors: exit 2, one line, no traceback
+        """Print argparse's message as one line and exit 2."""
         self.print_usage(sys.stderr)
         print(f"bat-opt: error: {message}", file=sys.stderr)
         raise SystemExit(EXIT_USAGE)
@@ -67,6 +68,7 @@ def bounded_int(flag: str, lo: int, hi: int, what: str = ""):
 
 
 def seed_arg(p):
+    """--seed S, a non-negative integer."""
     p.add_argument("--seed", type=bounded_int("--seed", 0, MAX_SEED), default=0, metavar="S",
                    help="seed of the random generator (the same seed gives the same run)")
 

@@ -18,6 +18,7 @@ HELP = "run planners side by side on problems and random throws"
 
 
 def add_arguments(p) -> None:
+    """The options of ``bat-opt compare``."""
     p.add_argument("problems", nargs="*", metavar="PROBLEM.toml", help="problem files (none: only --random)")
     p.add_argument("--random", type=bounded_int("--random", 0, MAX_RANDOM), default=0, metavar="N",
                    help=f"add N seeded random throws through reach (N <= {MAX_RANDOM})")
@@ -32,6 +33,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    """Run the planners on the problems and print (or write) the comparison."""
     from bat_opt.analysis import compare
     from bat_opt.analysis.random_problems import random_problems
 

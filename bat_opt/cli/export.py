@@ -25,6 +25,7 @@ HELP = "turn a plan into WAM joint commands (rest, swing, hit, follow-through)"
 
 
 def add_arguments(p) -> None:
+    """The options of ``bat-opt export``."""
     problem_arg(p)
     planner_arg(p)
     p.add_argument("--hit-time", type=float, metavar="T",

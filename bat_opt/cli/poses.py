@@ -14,6 +14,7 @@ HELP = "list the feasible poses at a hit time (Fig. 5)"
 
 
 def add_arguments(p) -> None:
+    """The options of ``bat-opt poses``."""
     problem_arg(p)
     p.add_argument("--time", type=float, required=True, metavar="T", help="hit time [s]")
     model_args(p)
@@ -24,6 +25,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    """List the feasible poses at one hit time (both Theta_2 branches) and draw Fig. 5."""
     problem = load(args)
     as_flag(lambda: problem.with_task(hit_time=args.time), "task", {"hit_time": args.time}, {"hit_time": "--time"})  # > tau_p
     check_plot_path(args.plot)

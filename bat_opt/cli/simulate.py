@@ -18,6 +18,7 @@ HELP = "closed-loop batting: camera, Kalman filter, Algorithm 1 (Table II)"
 
 
 def add_arguments(p) -> None:
+    """The options of ``bat-opt simulate``."""
     problem_arg(p)
     p.add_argument("--throws", type=bounded_int("--throws", 1, MAX_THROWS), default=100, metavar="N",
                    help=f"hand throws around the problem's throw (N <= {MAX_THROWS})")
@@ -34,6 +35,7 @@ def add_arguments(p) -> None:
 
 
 def run(args) -> int:
+    """Run the closed loop on hand throws and print Table II per mode."""
     from bat_opt.sim.closed_loop import LoopSettings, format_summary, simulate, summarize
 
     if not 0.0 <= args.drop < 1.0:

@@ -15,6 +15,7 @@ HELP = "plan one hit and re-simulate it"
 
 
 def add_arguments(p) -> None:
+    """The options of ``bat-opt solve``."""
     problem_arg(p)
     planner_arg(p)
     p.add_argument("--hit-time", type=float, metavar="T",

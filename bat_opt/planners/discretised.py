@@ -170,6 +170,7 @@ class DiscretisedPlanner:
         self.name, self.policy, self.compares_with = name, policy, compares_with
 
     def solve(self, problem: Problem, options: DiscretisedOptions | None = None, warm=None) -> Plan:
+        """Plan with :func:`plan` and these options (``warm`` is not used)."""
         o = options or DiscretisedOptions()
         result = plan(problem, hit_time=o.hit_time, policy=o.policy or self.policy, max_hit_times=o.max_hit_times,
                       scan_from=o.scan_from)
