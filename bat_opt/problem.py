@@ -453,8 +453,12 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     return problem
 
 
-def load_problem(path) -> Problem:
-    """Read and validate a problem file (TOML)."""
+def problem_data(path=None) -> dict:
+    """The tables of a problem file (TOML), or of the built-in default with ``path`` None, as
+    parsed dicts (not yet validated: :func:`problem_from_dict` does that)."""
+    if path is None:
+        text = resources.files("bat_opt").joinpath("data", DEFAULT_PROBLEM).read_text(encoding="utf-8")
+        return tomllib.loads(text)
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -463,16 +467,21 @@ def load_problem(path) -> Problem:
     except UnicodeDecodeError:
         raise ProblemError(f"{path}: not a UTF-8 text file") from None
     try:
-        data = tomllib.loads(text)
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         raise ProblemError(f"{path}: malformed TOML: {e}") from None
-    return problem_from_dict(data, name=path.stem)
+
+
+def load_problem(path) -> Problem:
+    """Read and validate a problem file (TOML)."""
+    return problem_from_dict(problem_data(path), name=Path(path).stem)
 
 
 DEFAULT_PROBLEM = "default.toml"
+#: the built-in default problem's name
+DEFAULT_NAME = "default (Figs. 5-6 ellipse)"
 
 
 def default_problem() -> Problem:
     """The built-in default: the paper's ellipse throw of Figs. 5-6, target (1.5, 0.1)."""
-    text = resources.files("bat_opt").joinpath("data", DEFAULT_PROBLEM).read_text(encoding="utf-8")
-    return problem_from_dict(tomllib.loads(text), name="default (Figs. 5-6 ellipse)")
+    return problem_from_dict(problem_data(None), name=DEFAULT_NAME)

@@ -82,6 +82,7 @@ def _layer(module: str) -> str:
 #: layer -> the layers it may import (docs/architecture.md)
 ALLOWED = {
     "model": {"model"},
+    "parallel": set(),
     "problem": {"model"},
     "plan": {"model"},
     "verify": {"model", "problem", "plan"},
@@ -89,11 +90,11 @@ ALLOWED = {
     "planners": {"model", "problem", "plan", "verify", "candidates", "planners"},
     "formulations": {"model", "problem", "plan", "verify", "candidates", "planners.base", "formulations"},
     "trajectory": {"model", "problem", "plan", "verify", "trajectory"},
-    "sim": {"model", "problem", "plan", "verify", "planners", "trajectory", "sim"},
-    "analysis": {"model", "problem", "plan", "verify", "planners", "analysis"},
+    "sim": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "sim"},
+    "analysis": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "sim", "analysis"},
     "plotting": {"model", "problem", "plan", "verify", "candidates", "planners", "trajectory", "sim", "plotting"},
     "cli": {"model", "problem", "plan", "verify", "candidates", "planners", "trajectory", "sim", "analysis",
-            "plotting", "cli", "bat_opt"},
+            "plotting", "parallel", "cli", "bat_opt"},
     "bat_opt": {"model", "problem", "plan", "verify", "planners"},
     "__main__": {"cli"},
 }

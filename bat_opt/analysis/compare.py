@@ -17,6 +17,7 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from bat_opt.model.constants import TARGET_TOL
+from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, make_options
 
@@ -49,40 +50,50 @@ def _row(name, planner, plan, fixed=math.nan):
                fixed, plan.iterations, plan.solver_status, plan.starts, "" if plan.ok else plan.reason[:200])
 
 
-def run(problems, planners=("discretised", "nlp"), starts: str = "branches", progress: bool = True):
-    """Run the planners on every problem; returns (rows, plans) with plans[(problem, planner)]."""
-    from tqdm import tqdm
-
+def _problem(args):
+    """Every planner on one problem (a task of :func:`run`): (rows, plans)."""
+    P, planners, starts = args
     rows, plans = [], {}
     reference = get_planner("discretised")
     others = [get_planner(p) for p in planners if p != "discretised"]
-    for P in problems:  # solvers are built once per structure, before anything is timed
-        for planner in others:
-            planner.prepare(P)
-    bar = tqdm(problems, desc="compare", unit="problem", disable=None if progress else True, leave=False)
-    for P in bar:
-        name = P.name or "problem"
-        disc = reference.solve(P)
-        fixed = math.nan
-        if disc.ok:
-            t0 = time.perf_counter()
-            reference.solve(P, reference.Options(hit_time=disc.t_hit))
-            fixed = time.perf_counter() - t0
-        plans[(name, "discretised")] = disc
-        if "discretised" in planners:
-            rows.append(_row(name, "discretised", disc, fixed))
-        for planner in others:
-            opts = {"starts": starts} if "starts" in planner.Options.__dataclass_fields__ else {}
-            if planner.fixed_time:
-                if not disc.ok:
-                    # it needs the hit time the scan chooses; there is none to solve at
-                    rows.append(Row(name, planner.name, disc.status.value, math.nan, math.nan, math.nan, math.nan,
-                                    reason="not run: the discretised scan chose no hit time"))
-                    continue
-                opts["hit_time"] = disc.t_hit
-            plan = planner.solve(P, make_options(planner, **opts))
-            plans[(name, planner.name)] = plan
-            rows.append(_row(name, planner.name, plan))
+    for planner in others:   # built once per structure and worker, before anything is timed
+        planner.prepare(P)
+    name = P.name or "problem"
+    disc = reference.solve(P)
+    fixed = math.nan
+    if disc.ok:
+        t0 = time.perf_counter()
+        reference.solve(P, reference.Options(hit_time=disc.t_hit))
+        fixed = time.perf_counter() - t0
+    plans[(name, "discretised")] = disc
+    if "discretised" in planners:
+        rows.append(_row(name, "discretised", disc, fixed))
+    for planner in others:
+        opts = {"starts": starts} if "starts" in planner.Options.__dataclass_fields__ else {}
+        if planner.fixed_time:
+            if not disc.ok:
+                # it needs the hit time the scan chooses; there is none to solve at
+                rows.append(Row(name, planner.name, disc.status.value, math.nan, math.nan, math.nan, math.nan,
+                                reason="not run: the discretised scan chose no hit time"))
+                continue
+            opts["hit_time"] = disc.t_hit
+        plan = planner.solve(P, make_options(planner, **opts))
+        plans[(name, planner.name)] = plan
+        rows.append(_row(name, planner.name, plan))
+    return rows, plans
+
+
+def run(problems, planners=("discretised", "nlp"), starts: str = "branches", progress: bool = True,
+        scheduler: str = SCHEDULER_LOCAL, workers: int = 1):
+    """Run the planners on every problem, one task per problem on ``scheduler``
+    (:func:`bat_opt.parallel.run_tasks`); returns (rows in problem order, plans) with
+    plans[(problem, planner)]."""
+    results = run_tasks(_problem, [(P, tuple(planners), starts) for P in problems], scheduler=scheduler,
+                        workers=workers, progress=progress, desc="compare")
+    rows, plans = [], {}
+    for r, p in results:
+        rows += r
+        plans.update(p)
     return rows, plans
 
 

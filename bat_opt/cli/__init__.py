@@ -13,13 +13,13 @@ import warnings
 import numpy as np
 
 from bat_opt import __version__
-from bat_opt.cli import compare, export, poses, simulate, solve
+from bat_opt.cli import compare, export, poses, simulate, solve, sweep
 from bat_opt.cli.common import EXIT_OK, EXIT_USAGE, Parser, UsageError
 from bat_opt.planners import PlannerError
 from bat_opt.problem import ProblemError
 
 #: the subcommands, in the order --help lists them
-COMMANDS = (solve, poses, compare, export, simulate)
+COMMANDS = (solve, poses, compare, export, simulate, sweep)
 
 
 def build_parser() -> Parser:

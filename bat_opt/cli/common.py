@@ -14,6 +14,7 @@ from pathlib import Path
 
 from bat_opt.model.arm import ENERGY_MODELS
 from bat_opt.model.impact import IMPACT_MODELS
+from bat_opt.parallel import MAX_WORKERS, SCHEDULER_LOCAL, check_scheduler
 from bat_opt.planners import planner_names
 from bat_opt.problem import SWING_MODELS, ProblemError, default_problem, load_problem
 
@@ -65,6 +66,23 @@ def bounded_int(flag: str, lo: int, hi: int, what: str = ""):
         return v
     parse.__name__ = "integer"
     return parse
+
+
+def scheduler_name(value: str) -> str:
+    """argparse type of --scheduler: "local" or tcp://HOST:PORT."""
+    why = check_scheduler(value)
+    if why:
+        raise argparse.ArgumentTypeError(f"{value}: {why}")
+    return value
+
+
+def scheduler_args(p):
+    """--scheduler and --workers: where the tasks of a run (throws, problems) are computed."""
+    p.add_argument("--scheduler", default=SCHEDULER_LOCAL, type=scheduler_name, metavar="ADDRESS",
+                   help="'local' (an embedded Dask LocalCluster of --workers processes) or the address "
+                        "tcp://HOST:PORT of an existing Dask scheduler")
+    p.add_argument("--workers", type=bounded_int("--workers", 1, MAX_WORKERS), default=1, metavar="N",
+                   help="worker processes of the local cluster; 1 runs in this process with no cluster")
 
 
 def seed_arg(p):

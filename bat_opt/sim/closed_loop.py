@@ -35,6 +35,7 @@ from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
 from bat_opt.model.flight import reach_window
 from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF
 from bat_opt.plan import Plan, Status
+from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
 from bat_opt.planners import PlannerError, get_planner, make_options
 from bat_opt.problem import Problem
 
@@ -492,34 +493,28 @@ def format_summary(summaries, paper_key=None) -> str:
     return "\n".join(lines)
 
 
-def _one(args):
-    """One throw in a worker process; the per-frame covariances stay behind (their size)."""
-    problem, throw, settings, seed, index = args
+def throw_task(args):
+    """One throw (a task of :func:`simulate`); the per-frame covariances stay behind unless asked
+    for (their size)."""
+    problem, throw, settings, seed, index, keep_frames = args
     o = run_throw(problem, throw, settings, seed, index)
-    o.frames = [replace(f, covariance=None) for f in o.frames]
+    if not keep_frames:
+        o.frames = [replace(f, covariance=None) for f in o.frames]
     return o
 
 
-def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, jobs: int = 1,
-             progress: bool = True, keep_frames: bool = False):
+def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, workers: int = 1,
+             progress: bool = True, keep_frames: bool = False, scheduler: str = SCHEDULER_LOCAL, jobs=None):
     """Run ``throws`` hand throws drawn around the problem's throw
-    (:func:`bat_opt.sim.world.random_hand_throws`), reproducibly for ``seed``; in parallel over
-    ``jobs`` processes. Returns (list of ThrowOutcome, list of HandThrow); the per-frame
-    covariances are kept only with ``keep_frames`` and one job."""
-    from tqdm import tqdm
-
+    (:func:`bat_opt.sim.world.random_hand_throws`), reproducibly for ``seed`` whatever the number
+    of ``workers`` (each throw has its own seed): one task per throw on ``scheduler``
+    (:func:`bat_opt.parallel.run_tasks`). Returns (list of ThrowOutcome, list of HandThrow); the
+    per-frame covariances are kept only with ``keep_frames``."""
+    workers = jobs if jobs is not None else workers   # TEMPORARY alias, removed with the CLI change
     rng = np.random.default_rng(seed)
     hand = world.random_hand_throws(rng, throws, around=problem)
-    tasks = [(problem, h, settings, seed * 1_000_003 + i, i) for i, h in enumerate(hand)]
-    run = (lambda a: run_throw(*a)) if keep_frames else _one
-    if jobs > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("fork").Pool(jobs) as pool:
-            out = list(tqdm(pool.imap(_one, tasks, chunksize=4), total=len(tasks), desc=settings.mode,
-                            disable=None if progress else True, leave=False))
-    else:
-        out = [run(t) for t in tqdm(tasks, desc=settings.mode, disable=None if progress else True, leave=False)]
+    tasks = [(problem, h, settings, seed * 1_000_003 + i, i, keep_frames) for i, h in enumerate(hand)]
+    out = run_tasks(throw_task, tasks, scheduler=scheduler, workers=workers, progress=progress, desc=settings.mode)
     return out, hand
 
 

@@ -1,0 +1,145 @@
+"""Parameter studies: the closed loop (Table II's success rate) over a grid of problem settings.
+
+A sweep takes ``--param TABLE.KEY=VALUES`` specifications, where VALUES is ``START:STOP:COUNT``
+(COUNT evenly spaced numbers, both ends included) or a comma-separated list of TOML values
+(``0.002,0.005,0.01``, ``"rigid","paper"`` or bare words ``rigid,paper``; a list value such as a
+target is written in brackets and the values separated by ``;``: ``[1.5,0.1];[2.0,0.5]``). Every
+combination of the values is a problem, built from the problem file's tables with the keys
+replaced and validated by the problem schema, and simulated with the same throws (the same
+seed); the success rate of the planned throws is reported with its 95 % Wilson interval.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import tomllib
+from dataclasses import dataclass
+
+import numpy as np
+
+from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
+from bat_opt.problem import ProblemError, problem_from_dict
+from bat_opt.sim.closed_loop import LoopSettings, summarize, throw_task
+from bat_opt.sim.world import random_hand_throws
+
+#: combinations of a sweep, at most
+MAX_COMBINATIONS = 1000
+#: values of one parameter, at most
+MAX_VALUES = 100
+#: the normal quantile of a two-sided 95 % interval
+Z95 = 1.959963984540054
+
+
+class SweepError(ValueError):
+    """An invalid --param specification; the message names it and what is allowed."""
+
+
+@dataclass(frozen=True)
+class Param:
+    """One swept key: ``table.key`` and its values."""
+
+    table: str
+    key: str
+    values: tuple
+
+    @property
+    def name(self) -> str:
+        return f"{self.table}.{self.key}"
+
+
+def _value(text: str, spec: str):
+    """One value: a TOML value, or a bare word as a string."""
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        if text and all(c.isalnum() or c in "-_" for c in text):
+            return text
+        raise SweepError(f"--param {spec}: {text!r} is not a value (a number, a word, a quoted string or a "
+                         f"[list])") from None
+
+
+def parse_param(spec: str) -> Param:
+    """``TABLE.KEY=VALUES`` (see the module docstring) as a :class:`Param`."""
+    name, sep, values = spec.partition("=")
+    table, dot, key = name.strip().partition(".")
+    if not sep or not dot or not table or not key or not values.strip():
+        raise SweepError(f"--param {spec}: expected TABLE.KEY=VALUES, e.g. task.restitution=0.4:1.0:7")
+    values = values.strip()
+    if values.count(":") == 2 and not values.startswith("["):
+        a, b, n = values.split(":")
+        try:
+            lo, hi, count = float(a), float(b), int(n)
+        except ValueError:
+            raise SweepError(f"--param {spec}: START:STOP:COUNT needs two numbers and a whole count") from None
+        if not (math.isfinite(lo) and math.isfinite(hi) and 1 <= count <= MAX_VALUES):
+            raise SweepError(f"--param {spec}: START and STOP must be finite and COUNT in [1, {MAX_VALUES}]")
+        out = tuple(float(v) for v in np.linspace(lo, hi, count))
+    else:
+        parts = values.split(";") if values.startswith("[") else values.split(",")
+        out = tuple(_value(v.strip(), spec) for v in parts)
+        if not 1 <= len(out) <= MAX_VALUES:
+            raise SweepError(f"--param {spec}: give 1 to {MAX_VALUES} values")
+    return Param(table.strip(), key.strip(), out)
+
+
+def combinations(params) -> list[dict]:
+    """Every combination of the parameters' values, as {name: value}, the last parameter fastest."""
+    names = [p.name for p in params]
+    if len(set(names)) != len(names):
+        raise SweepError(f"--param: {sorted(n for n in names if names.count(n) > 1)[0]} is swept twice")
+    combos = [dict(zip(names, vs)) for vs in itertools.product(*(p.values for p in params))]
+    if len(combos) > MAX_COMBINATIONS:
+        raise SweepError(f"--param: {len(combos)} combinations; at most {MAX_COMBINATIONS}")
+    return combos
+
+
+def problem_for(data: dict, combo: dict, name: str = ""):
+    """The problem of the file's tables ``data`` with the combination's keys set, validated; an
+    invalid value raises a SweepError that names the parameter."""
+    tables = {t: dict(v) if isinstance(v, dict) else v for t, v in data.items()}
+    for full, value in combo.items():
+        table, key = full.split(".", 1)
+        tables.setdefault(table, {})
+        if not isinstance(tables[table], dict):
+            raise SweepError(f"--param {full}: [{table}] is not a table")
+        tables[table][key] = value
+    try:
+        return problem_from_dict(tables, name=name)
+    except ProblemError as e:
+        raise SweepError(f"--param {', '.join(f'{k}={v}' for k, v in combo.items())}: {e}") from None
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion k / n (95 % by default); (nan, nan) for
+    n = 0."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def run(data: dict, params, throws: int, seed: int, settings: LoopSettings, scheduler: str = SCHEDULER_LOCAL,
+        workers: int = 1, progress: bool = True, name: str = "") -> list[dict]:
+    """Simulate ``throws`` throws (the same for every combination: drawn around the first
+    combination's problem with ``seed``) for every combination; one row per combination with
+    its values, the Table II summary and the success rate of planned throws with its 95 %
+    interval. All throws of all combinations are tasks on the same scheduler."""
+    combos = combinations(params)
+    problems = [problem_for(data, c, name) for c in combos]
+    problems = [p.with_task(hit_time=None) for p in problems]
+    hand = random_hand_throws(np.random.default_rng(seed), throws, around=problems[0])
+    tasks = [(P, h, settings, seed * 1_000_003 + i, i, False) for P in problems for i, h in enumerate(hand)]
+    outcomes = run_tasks(throw_task, tasks, scheduler=scheduler, workers=workers, progress=progress, desc="sweep")
+    rows = []
+    for j, combo in enumerate(combos):
+        out = outcomes[j * throws:(j + 1) * throws]
+        s = summarize(out, ", ".join(f"{k}={v}" for k, v in combo.items()))
+        k, n = s["table_ii"]["success"]["count"], s["planned"]
+        lo, hi = wilson(k, n)
+        rows.append({"params": combo, "planned": n, "throws": throws, "success": k,
+                     "success_rate": k / n if n else math.nan, "ci95": [lo, hi], "summary": s})
+    return rows

@@ -1,0 +1,90 @@
+"""``bat-opt sweep``: the closed loop's success rate over a grid of problem settings."""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+
+from bat_opt.analysis import sweep
+from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_output_path, check_plot_path,
+                                planner_arg, problem_arg, save, say, scheduler_args, seed_arg, write_file)
+from bat_opt.plan import json_value
+from bat_opt.planners import get_planner, planner_names
+from bat_opt.problem import DEFAULT_NAME, problem_data
+from bat_opt.sim.closed_loop import MODES, LoopSettings
+
+NAME = "sweep"
+HELP = "a parameter study: the closed loop's success rate over a grid of problem settings"
+
+
+def add_arguments(p) -> None:
+    """The options of ``bat-opt sweep``."""
+    problem_arg(p)
+    p.add_argument("--param", action="append", required=True, metavar="TABLE.KEY=VALUES",
+                   help="a problem key and its values: START:STOP:COUNT or a comma-separated list "
+                        "(e.g. task.restitution=0.4:1.0:7, model.impact=rigid,paper); repeat for a grid")
+    p.add_argument("--throws", type=bounded_int("--throws", 1, MAX_THROWS), default=100, metavar="N",
+                   help="hand throws per combination (the same throws for every combination)")
+    seed_arg(p)
+    p.add_argument("--mode", default="plan-once", choices=MODES, help="closed-loop mode")
+    planner_arg(p, "planner of each frame: one that can spread its scan over camera frames")
+    scheduler_args(p)
+    p.add_argument("--json", action="store_true", help="print one JSON object")
+    p.add_argument("--csv", metavar="FILE", help="write one row per combination (a file, written atomically)")
+    p.add_argument("--plot", metavar="FILE", help="success against each swept parameter, with 95 %% intervals")
+
+
+def run(args) -> int:
+    """Simulate every combination and print (or write) its success rate with its interval."""
+    if args.json and args.csv:
+        raise UsageError("--json and --csv: choose one")
+    if not get_planner(args.planner).incremental_scan:
+        closed = [n for n in planner_names() if get_planner(n).incremental_scan]
+        raise UsageError(f"--planner {args.planner}: the closed loop plans with one of {', '.join(closed)}")
+    csv_path = check_output_path("--csv", args.csv)
+    check_plot_path(args.plot)
+    try:
+        params = [sweep.parse_param(s) for s in args.param]
+        sweep.combinations(params)
+    except sweep.SweepError as e:
+        raise UsageError(str(e)) from None
+    data = problem_data(args.problem)
+    name = DEFAULT_NAME if args.problem is None else Path(args.problem).stem
+    try:
+        for combo in sweep.combinations(params):   # every combination validated before any work
+            sweep.problem_for(data, combo, name)
+        settings = LoopSettings(mode=args.mode, planner=args.planner)
+        rows = sweep.run(data, params, args.throws, args.seed, settings, scheduler=args.scheduler,
+                         workers=args.workers, name=name)
+    except sweep.SweepError as e:
+        raise UsageError(str(e)) from None
+    if args.json:
+        print(json.dumps(json_value({"problem": name, "seed": args.seed, "mode": args.mode, "planner": args.planner,
+                                     "throws": args.throws, "rows": rows}), indent=2))
+    else:
+        print(f"problem   {name}: {args.throws} throws per combination, seed {args.seed}, {args.mode}, "
+              f"planner {args.planner}")
+        for r in rows:
+            rate = r["success_rate"]
+            what = (f"{r['success']}/{r['planned']} = {100 * rate:5.1f} % [{100 * r['ci95'][0]:.1f}, "
+                    f"{100 * r['ci95'][1]:.1f}] %" if math.isfinite(rate) else "none planned")
+            print(f"  {', '.join(f'{k}={v}' for k, v in r['params'].items()):<48} planned {r['planned']:>4}/"
+                  f"{r['throws']:<4} success {what}")
+    if csv_path is not None:
+        buf = io.StringIO()
+        names = [p.name for p in params]
+        w = csv.writer(buf, lineterminator="\n")
+        w.writerow([*names, "throws", "planned", "success", "success_rate", "ci95_low", "ci95_high"])
+        for r in rows:
+            w.writerow([*(r["params"][n] for n in names), r["throws"], r["planned"], r["success"],
+                        *json_value([r["success_rate"], *r["ci95"]])])
+        write_file("--csv", csv_path, buf.getvalue())
+        say(args, f"rows      {args.csv}")
+    if args.plot:
+        from bat_opt.plotting.sweep import plot_sweep
+
+        say(args, save(plot_sweep(rows, [p.name for p in params]), args.plot))
+    return EXIT_OK

@@ -1,0 +1,63 @@
+"""Parameter sweeps: the grid, the Wilson interval against an independent computation, and the
+CLI's table, CSV and plot. Catches: a grid that drops the last value, a sweep that does not set
+the key it names (every row identical), an interval that is the naive normal one."""
+
+import math
+import re
+
+import pytest
+
+from bat_opt.analysis.sweep import SweepError, combinations, parse_param, problem_for, wilson
+from bat_opt.problem import problem_data
+
+from conftest import EXAMPLES, run_cli
+
+
+def test_ranges_and_lists_parse_to_their_values():
+    assert parse_param("task.restitution=0.4:1.0:7").values == pytest.approx((0.4, 0.5, 0.6, 0.7, 0.8, 0.9, 1.0))
+    assert parse_param("task.planning_latency=0.002,0.005,0.01").values == (0.002, 0.005, 0.01)
+    assert parse_param("model.impact=rigid,paper").values == ("rigid", "paper")
+    assert parse_param("task.target=[1.5,0.1];[2.0,0.5]").values == ([1.5, 0.1], [2.0, 0.5])
+    combos = combinations([parse_param("a.x=1,2"), parse_param("b.y=3,4,5")])
+    assert combos == [{"a.x": 1, "b.y": 3}, {"a.x": 1, "b.y": 4}, {"a.x": 1, "b.y": 5},
+                      {"a.x": 2, "b.y": 3}, {"a.x": 2, "b.y": 4}, {"a.x": 2, "b.y": 5}]
+
+
+@pytest.mark.parametrize("spec, words", [("restitution=0.5", "expected TABLE.KEY=VALUES"),
+                                         ("task.restitution=0:1:0", "COUNT in [1, 100]"),
+                                         ("task.restitution=a b", "is not a value")])
+def test_bad_specifications_say_what_is_expected(spec, words):
+    with pytest.raises(SweepError, match=re.escape(words)):
+        parse_param(spec)
+
+
+def test_every_value_goes_through_the_schema():
+    data = problem_data(EXAMPLES / "fig8a_pingpong.toml")
+    assert problem_for(data, {"task.restitution": 0.5}).task.restitution == 0.5
+    with pytest.raises(SweepError, match=r"task.restitution=1.5: task.restitution = 1.5: must be in \[0, 1\]"):
+        problem_for(data, {"task.restitution": 1.5})
+    with pytest.raises(SweepError, match="unknown key"):
+        problem_for(data, {"task.restitutoin": 0.5})
+
+
+def test_wilson_interval_against_its_closed_form_by_another_route():
+    """The Wilson interval's ends are the roots in p of (k/n - p)^2 = z^2 p (1 - p) / n."""
+    z = 1.959963984540054
+    for k, n in ((0, 10), (3, 10), (10, 10), (57, 200)):
+        lo, hi = wilson(k, n)
+        a, b, c = 1 + z * z / n, -(2 * k / n + z * z / n), (k / n) ** 2
+        disc = math.sqrt(b * b - 4 * a * c)
+        assert (lo, hi) == pytest.approx(((-b - disc) / (2 * a), (-b + disc) / (2 * a)), abs=1e-12)
+    assert all(math.isnan(v) for v in wilson(0, 0))
+
+
+def test_the_sweep_command_prints_writes_and_plots(capsys, tmp_path):
+    argv = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--param", "task.restitution=0.3,0.9", "--throws", "3",
+            "--seed", "1", "--csv", tmp_path / "s.csv", "--plot", tmp_path / "s.png"]
+    code, out, err = run_cli(capsys, *argv)
+    assert code == 0, err
+    lines = (tmp_path / "s.csv").read_text().splitlines()
+    assert lines[0] == "task.restitution,throws,planned,success,success_rate,ci95_low,ci95_high"
+    assert [line.split(",")[0] for line in lines[1:]] == ["0.3", "0.9"]
+    assert "task.restitution=0.3" in out and "task.restitution=0.9" in out
+    assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
