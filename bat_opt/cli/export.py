@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import os
 import sys
+from pathlib import Path
 
 import numpy as np
 
@@ -15,7 +17,7 @@ from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_
 from bat_opt.planners import get_planner
 from bat_opt.trajectory import GENERATORS
 from bat_opt.trajectory.commands import build_commands
-from bat_opt.trajectory.export import FORMATS, render
+from bat_opt.trajectory.export import DIRECTORY_FORMATS, FORMATS, render
 
 #: the swing model of (29) a generator can follow, where it follows only one
 SWING_MODEL_OF = {"ruckig": "jerk-limited"}
@@ -33,10 +35,11 @@ def add_arguments(p) -> None:
     p.add_argument("--generator", default="ruckig", choices=tuple(GENERATORS),
                    help="swing generator: ruckig (jerk-limited; plans with --swing-model jerk-limited unless one is "
                         "chosen), paper (the profile of (27)), toppra (time-optimal under torque limits)")
-    p.add_argument("--format", choices=FORMATS, help="file format (default: from --out's extension, else csv)")
+    p.add_argument("--format", choices=FORMATS, help="file format (default: from --out's extension, else csv); "
+                                                     "rosbag2: a ROS 2 bag (MCAP), a directory")
     p.add_argument("--rate", type=float, metavar="HZ", help="control rate (default: [wam] rate, 500 Hz)")
     p.add_argument("--out", metavar="FILE", help="output file, written atomically (default: standard output; npz "
-                                                  "needs a file)")
+                                                  "needs a file); for rosbag2 a new directory (must not exist)")
     p.add_argument("--plot", metavar="FILE", help="draw positions, velocities, accelerations and torques")
     model_args(p)
 
@@ -44,7 +47,8 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     """Plan a hit and write its WAM commands (to --out, atomically, or to standard output)."""
     fmt = args.format
-    out = check_output_path("--out", args.out)
+    directory = (fmt or (Path(args.out).suffix.lstrip(".").lower() if args.out else "")) in DIRECTORY_FORMATS
+    out = check_bag_path("--out", args.out) if directory else check_output_path("--out", args.out)
     if out is not None and fmt is None:
         ext = out.suffix.lstrip(".").lower()
         if ext not in FORMATS:
@@ -54,6 +58,8 @@ def run(args) -> int:
     fmt = fmt or "csv"
     if fmt == "npz" and out is None:
         raise UsageError("--format npz: needs --out FILE (binary)")
+    if fmt in DIRECTORY_FORMATS and out is None:
+        raise UsageError(f"--format {fmt}: needs --out DIR (a ROS 2 bag is a directory)")
     if args.rate is not None and not 10 <= args.rate <= 10_000:
         raise UsageError(f"--rate {args.rate}: must be in [10, 10000] Hz")
     problem = load(args)
@@ -76,18 +82,64 @@ def run(args) -> int:
     if not cmd.made:
         print(f"bat-opt: no {args.generator} swing for the plan: {cmd.reason}", file=sys.stderr)
         return EXIT_INFEASIBLE
-    content = render(problem, plan, cmd, fmt)
-    if out is not None:
-        write_file("--out", out, content)
+    if fmt in DIRECTORY_FORMATS:
+        _write_bag(out, problem, plan, cmd)
     else:
-        sys.stdout.write(content)
+        content = render(problem, plan, cmd, fmt)
+        if out is not None:
+            write_file("--out", out, content)
+        else:
+            sys.stdout.write(content)
     summary = _export_summary(problem, plan, cmd, args.out)
+    if fmt in DIRECTORY_FORMATS:
+        summary += "\n" + _bag_summary(cmd)
     print(summary + (f"\nnote      {note}" if note else ""), file=sys.stdout if out is not None else sys.stderr)
     if args.plot:
         from bat_opt.plotting import plot_commands
 
         say(args, save(plot_commands(problem, plan, cmd), args.plot))
     return EXIT_OK if cmd.ok else EXIT_INFEASIBLE
+
+
+def check_bag_path(flag: str, path) -> Path | None:
+    """Before any work: ``path`` names a new directory (it must not exist; a bag is never written
+    over an old one) in an existing, writable directory. Returns it as a Path (None stays None)."""
+    if path is None:
+        return None
+    if str(path) == "-":
+        raise UsageError(f"{flag} -: give a directory name (a ROS 2 bag is a directory, not standard output)")
+    p = Path(path)
+    if p.exists() or p.is_symlink():
+        raise UsageError(f"{flag} {path}: exists already; a ROS 2 bag is written as a new directory (remove it or "
+                         f"give another name)")
+    parent = p.resolve().parent
+    if not parent.is_dir():
+        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} does not exist")
+    if not os.access(parent, os.W_OK):
+        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} is not writable")
+    return p
+
+
+def _write_bag(out, problem, plan, cmd) -> None:
+    """The bag at ``out`` (bat_opt.trajectory.rosbag.write_bag: a temporary directory renamed into
+    place); a failed write leaves no directory and is a one-line UsageError."""
+    from rosbags.rosbag2 import WriterError
+
+    from bat_opt.trajectory.rosbag import write_bag
+
+    try:
+        write_bag(out, problem, plan, cmd)
+    except OSError as e:
+        raise UsageError(f"--out {out}: cannot write ({e.strerror or e})") from None
+    except WriterError as e:
+        raise UsageError(f"--out {out}: cannot write ({e})") from None
+
+
+def _bag_summary(cmd) -> str:
+    from bat_opt.trajectory.rosbag import EPOCH_NS
+
+    return (f"bag       ROS 2 bag (MCAP): /joint_command {len(cmd.t)} JointState at {cmd.rate:g} Hz (stamp = "
+            f"{EPOCH_NS * 1e-9:g} s + file time), /joint_trajectory 1 JointTrajectory, /bat_opt/plan 1 String")
 
 
 def _export_summary(problem, plan, cmd, out) -> str:

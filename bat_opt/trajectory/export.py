@@ -1,4 +1,5 @@
-"""Write and read the exported WAM trajectories (CSV, ROS-style JSON, NPZ).
+"""Write and read the exported WAM trajectories (CSV, ROS-style JSON, NPZ; ROS 2 bags are
+written and read by bat_opt.trajectory.rosbag).
 
 Rows are control cycles at the WAM's rate, t from 0 at the first row, the four WAM joints
 (planar theta1, theta2 mapped to joints 2 and 4 by bat_opt.trajectory.wam, joints 1 and 3 held):
@@ -20,7 +21,10 @@ from bat_opt.plan import json_value
 from bat_opt.trajectory.commands import Commands
 from bat_opt.trajectory.wam import JOINT_NAMES, joint_map, rates_to_wam, to_wam
 
-FORMATS = ("csv", "json", "npz")
+#: every export format, the one list ``bat-opt export --format`` offers
+FORMATS = ("csv", "json", "npz", "rosbag2")
+#: the formats written as a directory (a ROS 2 bag, bat_opt.trajectory.rosbag), not by :func:`render`
+DIRECTORY_FORMATS = ("rosbag2",)
 HEADER = ["t"] + [f"q{i}" for i in range(1, 5)] + [f"dq{i}" for i in range(1, 5)] + [f"ddq{i}" for i in range(1, 5)]
 
 
@@ -32,6 +36,20 @@ def wam_arrays(problem, cmd: Commands):
     dq = rates_to_wam(w, cmd.dq[:, 0], cmd.dq[:, 1], problem.branch)
     ddq = rates_to_wam(w, cmd.ddq[:, 0], cmd.ddq[:, 1], problem.branch)
     return q, dq, ddq
+
+
+def wam_torques(problem, cmd: Commands):
+    """The feed-forward torques on the four WAM joints, (N, 4) [N m]: the planar inverse-dynamics
+    torques of joints 1 and 2 (``cmd.torque``) on WAM joints 2 and 4 with the joint map's signs
+    (a torque maps as a rate does: the power tau * qdot is the same in both coordinates), 0 on
+    the held joints 1 and 3."""
+    return rates_to_wam(problem.wam, cmd.torque[:, 0], cmd.torque[:, 1], problem.branch)
+
+
+def time_from_start(t: float) -> tuple[int, int]:
+    """A file time [s] as the (sec, nanosec) of a ROS Duration, as the JSON export writes it."""
+    sec = int(math.floor(t + 1e-12))
+    return sec, int(round((t - sec) * 1e9))
 
 
 def meta(problem, plan, cmd: Commands) -> dict:
@@ -69,8 +87,8 @@ def meta(problem, plan, cmd: Commands) -> dict:
 
 
 def render(problem, plan, cmd: Commands, fmt: str):
-    """The file's content in format ``fmt`` (one of :data:`FORMATS`): str for csv and json,
-    bytes for npz."""
+    """The file's content in format ``fmt`` (one of :data:`FORMATS` but not of
+    :data:`DIRECTORY_FORMATS`): str for csv and json, bytes for npz."""
     q, dq, ddq = wam_arrays(problem, cmd)
     m = meta(problem, plan, cmd)
     if fmt == "csv":
@@ -83,14 +101,15 @@ def render(problem, plan, cmd: Commands, fmt: str):
         return buf.getvalue()
     if fmt == "json":
         points = [{"positions": q[k].tolist(), "velocities": dq[k].tolist(), "accelerations": ddq[k].tolist(),
-                   "time_from_start": {"sec": int(math.floor(cmd.t[k] + 1e-12)),
-                                       "nanosec": int(round((cmd.t[k] - math.floor(cmd.t[k] + 1e-12)) * 1e9))}}
+                   "time_from_start": dict(zip(("sec", "nanosec"), time_from_start(cmd.t[k])))}
                   for k in range(len(cmd.t))]
         return json.dumps({"joint_names": JOINT_NAMES, "points": points, "meta": m}, indent=1)
     if fmt == "npz":
         buf = io.BytesIO()
         np.savez(buf, t=cmd.t, q=q, dq=dq, ddq=ddq, torque=cmd.torque, meta=json.dumps(m))
         return buf.getvalue()
+    if fmt in DIRECTORY_FORMATS:
+        raise ValueError(f"format {fmt!r} is a directory: write it with bat_opt.trajectory.rosbag.write_bag")
     raise ValueError(f"format {fmt!r}: expected one of {', '.join(FORMATS)}")
 
 
