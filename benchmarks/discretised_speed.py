@@ -1,6 +1,7 @@
 """Benchmark: how long the discretised planner takes per hit time and per scan.
 
 Run:  MPLBACKEND=Agg python benchmarks/discretised_speed.py
+      (BAT_OPT_QUICK=1: two runs per case -- a smoke test of the script, tests/test_benchmarks.py)
 
 For the default problem and each example file this times, with the problem's own settings
 (400 contact samples on smooth shapes, 11 normals per polygon vertex):
@@ -25,7 +26,7 @@ import bat_opt
 from bat_opt.planners import discretised
 
 HERE = Path(__file__).resolve().parents[1] / "examples"
-RUNS = 60
+RUNS = 2 if os.environ.get("BAT_OPT_QUICK") == "1" else 60
 #: the paper's hit time for each example (Figs. 6, 7, 8a, 8b)
 PAPER_HIT_TIME = {"default": 0.39, "fig5_6_ellipse": 0.39, "fig7_polygon": 0.45, "fig8a_pingpong": 0.45,
                   "fig8b_hexagon": 0.3}

@@ -10,8 +10,10 @@ solved at the new time cold (discretised evaluation + multi-start) and warm (fro
 frame's primal-dual solution, no discretised evaluation).
 
 Run: MPLBACKEND=Agg python benchmarks/nlp_starts_and_warm.py [N_PROBLEMS]
+     (BAT_OPT_QUICK=1: 6 problems, one repeat -- a smoke test of the script, tests/test_benchmarks.py)
 """
 
+import os
 import sys
 import time
 
@@ -21,8 +23,9 @@ from bat_opt.planners import discretised
 from bat_opt.analysis.random_problems import random_problems
 from bat_opt import get_planner, solve
 
-N = int(sys.argv[1]) if len(sys.argv) > 1 else 80
-REPEATS = 5
+QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
+N = int(sys.argv[1]) if len(sys.argv) > 1 else (6 if QUICK else 80)
+REPEATS = 1 if QUICK else 5
 FRAME = 1.0 / 150.0
 
 

@@ -1,6 +1,8 @@
 """How many contact samples? Accuracy against speed of the discretised planner.
 
 Run:  MPLBACKEND=Agg python benchmarks/sampling_tradeoff.py
+      (BAT_OPT_QUICK=1: a few sample counts, one hit time per example, one run each -- a smoke
+      test of the script, tests/test_benchmarks.py; its numbers mean nothing)
 
 The planner samples the half of a smooth boundary whose normal has n_x > 0 at
 PlannerSettings.samples points (Sec. III-E: "discretize the subdomain of the object's boundary").
@@ -17,6 +19,7 @@ vertex_normals normals), so for Figs. 7 and 8b the same trade-off is shown for v
 against a reference of 1000.
 """
 
+import os
 import time
 from pathlib import Path
 
@@ -33,6 +36,10 @@ NORMALS_REFERENCE = 1000
 REPEATS = 31
 TOLERANCES = (0.1, 0.05)  # J: energy errors the recommendation considers
 SCAN_SAMPLES = (400, 1600, 3200)
+#: BAT_OPT_QUICK=1: cut everything to a few runs (the recommendation needs N = 25, 400, 3200)
+QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
+if QUICK:
+    SAMPLES, REFERENCE, NORMALS, REPEATS, SCAN_SAMPLES = (25, 400, 3200), 4000, (3, 11, 51), 1, (400,)
 
 
 def timed_plan(problem, t, repeats):
@@ -88,7 +95,7 @@ def recommend(rows, tol):
     return ok[0] if ok else None
 
 
-def scan_cost(problem, n, repeats=7):
+def scan_cost(problem, n, repeats=1 if QUICK else 7):
     """Median wall time of a full 'earliest' scan with n samples (a scan batches its hit times,
     so there the cost grows with n almost linearly)."""
     Q = problem.with_settings(samples=n)
@@ -105,6 +112,8 @@ def main():
     default = bat_opt.default_problem()
     ball = bat_opt.load_problem(HERE / "fig8a_pingpong.toml")
     smooth = [("ellipse", default, (0.38, 0.39, 0.425, 0.45)), ("ball", ball, (0.45, 0.49))]
+    if QUICK:
+        smooth = [(label, P, times[:1]) for label, P, times in smooth]
     print(f"Energy error of the plan (E(N) - E(N = {REFERENCE}), J) at fixed hit times, and the median time of one\n"
           f"plan at one hit time over {REPEATS} runs (median over the cases; IQR over all runs). The default\n"
           f"problem is also examples/fig5_6_ellipse.toml.\n")
@@ -113,6 +122,8 @@ def main():
 
     poly = [("fig7", bat_opt.load_problem(HERE / "fig7_polygon.toml"), (0.415, 0.45, 0.54)),
             ("fig8b", bat_opt.load_problem(HERE / "fig8b_hexagon.toml"), (0.3, 0.31))]
+    if QUICK:
+        poly = [(label, P, times[:1]) for label, P, times in poly]
     prefs, prows = sweep(poly, "vertex_normals", NORMALS, NORMALS_REFERENCE)
     print_table(f"Polygons: planner.vertex_normals (reference {NORMALS_REFERENCE}; samples has no effect on them)",
                 "vertex_normals", poly, prefs, prows)
@@ -132,7 +143,7 @@ def main():
     for n in SCAN_SAMPLES:
         cost, plan = scans[n]
         print(f"    N = {n:5d}: {cost * 1000:5.1f} ms, hit at t = {plan.t_hit:.3f} s with E = {plan.energy:.3f} J")
-    worst400 = max(abs(e) for e in by_n[400][0] if np.isfinite(e))
+    worst400 = max((abs(e) for e in by_n[400][0] if np.isfinite(e)), default=float("nan"))
     print("- Recommendation:")
     for tol in TOLERANCES:
         r = recommend(rows, tol)
@@ -143,15 +154,16 @@ def main():
           f"  scan costs about linearly in N, so where its latency matters keep N = 400 for the scan and\n"
           f"  re-plan the chosen hit time with N = 1600-3200.")
     big = [e * v for v, errs, _, _, _ in rows if v >= 200 for e in errs if np.isfinite(e) and e > 0]
-    print(f"- For N >= 200 the error behaves like C / N with C = {np.median(big):.0f} J (median over the cases;\n"
-          f"  spread {np.percentile(big, 25):.0f}..{np.percentile(big, 75):.0f} J): halving the error doubles the samples.")
+    if big:
+        print(f"- For N >= 200 the error behaves like C / N with C = {np.median(big):.0f} J (median over the cases;\n"
+              f"  spread {np.percentile(big, 25):.0f}..{np.percentile(big, 75):.0f} J): halving the error doubles the samples.")
     prec = recommend(prows, TOLERANCES[-1])
     p_by = {v: (errs, med) for v, errs, med, _, _ in prows}
     if prec:
         print(f"- Polygons: vertex_normals = {prec[0]} is within {TOLERANCES[-1]} J of {NORMALS_REFERENCE} normals at every\n"
               f"  hit time here ({prec[1] * 1000:.2f} ms).")
     else:
-        worst = max(abs(e) for e in p_by[NORMALS[-1]][0] if np.isfinite(e))
+        worst = max((abs(e) for e in p_by[NORMALS[-1]][0] if np.isfinite(e)), default=float("nan"))
         print(f"- Polygons: even {NORMALS[-1]} normals per vertex are up to {worst:.2f} J above {NORMALS_REFERENCE} "
               f"({p_by[NORMALS[-1]][1] * 1000:.2f} ms per hit time),\n"
               f"  and the paper's 11 find no state at all at Fig. 7's printed t = 0.45. The fan is where a polygon's\n"

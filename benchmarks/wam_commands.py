@@ -12,8 +12,11 @@ joint commands (bat_opt.trajectory.commands.build_commands) and report:
 - the time to generate and check one swing plus its follow-through (median over repeats).
 
 Run: MPLBACKEND=Agg python benchmarks/wam_commands.py [N_RANDOM]
+     (BAT_OPT_QUICK=1: the default problem and 2 random throws, one timing repeat -- a smoke test
+     of the script, tests/test_benchmarks.py)
 """
 
+import os
 import sys
 import time
 from dataclasses import replace
@@ -27,13 +30,18 @@ from bat_opt.trajectory.commands import build_commands
 from bat_opt.analysis.random_problems import random_problems
 from bat_opt import get_planner, solve
 
-N = int(sys.argv[1]) if len(sys.argv) > 1 else 100
+QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
+N = int(sys.argv[1]) if len(sys.argv) > 1 else (2 if QUICK else 100)
+TIMING_REPEATS = 1 if QUICK else 5
 EX = Path(__file__).resolve().parents[1] / "examples"
 base = [default_problem()] + [load_problem(EX / f"{n}.toml") for n in ("fig7_polygon", "fig8a_pingpong", "fig8b_hexagon")]
+if QUICK:
+    base = base[:1]
 problems = base + random_problems(N, seed=0)
 for P in problems:
     get_planner("nlp").prepare(P)
-print(f"{len(problems)} problems: the default (Figs. 5-6), Figs. 7, 8a, 8b and {N} random throws (seed 0).\n")
+print(f"{len(problems)} problems: the default (Figs. 5-6), Figs. 7, 8a, 8b and {N} random throws (seed 0).\n"
+      if not QUICK else f"{len(problems)} problems (BAT_OPT_QUICK=1): the default and {N} random throws (seed 0).\n")
 
 rows = []
 for swing in ("paper", "jerk-limited"):
@@ -56,7 +64,7 @@ for swing in ("paper", "jerk-limited"):
                 all_ok += cmd.ok
                 tips.append(cmd.peak_tip_speed)
                 ts = []
-                for _ in range(5):
+                for _ in range(TIMING_REPEATS):
                     t0 = time.perf_counter()
                     build_commands(Q, plan, generator)
                     ts.append(time.perf_counter() - t0)

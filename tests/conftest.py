@@ -38,3 +38,27 @@ def write(tmp_path, text, name="p.toml"):
 def run(capsys):
     """``run(*argv)``: the command line in-process, (exit code, stdout, stderr)."""
     return lambda *argv: run_cli(capsys, *argv)
+
+
+def assert_png_drawn(path, min_width=400, min_height=300):
+    """``path`` is a PNG image of at least min_width x min_height pixels that is not blank: its
+    pixels vary (standard deviation > 0) and at least 1 % of them differ from the most common
+    colour (the background). Returns the image array (rows, columns, channels)."""
+    import numpy as np
+    from matplotlib.image import imread
+
+    path = Path(path)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n", f"{path}: not a PNG"
+    img = imread(path)
+    h, w = img.shape[:2]
+    assert w >= min_width and h >= min_height, f"{path}: {w} x {h} px"
+    assert float(np.std(img)) > 0.0, f"{path}: every pixel has the same value"
+    # one integer per pixel (8 bits per channel), so that the most common colour is one bincount
+    px = np.round(img.reshape(h * w, -1)[:, :4] * 255).astype(np.int64)
+    code = np.zeros(h * w, dtype=np.int64)
+    for c in range(px.shape[1]):
+        code = code * 256 + px[:, c]
+    colours, counts = np.unique(code, return_counts=True)
+    drawn = 1.0 - counts.max() / code.size
+    assert drawn >= 0.01, f"{path}: only {100 * drawn:.2f} % of the pixels differ from the background"
+    return img

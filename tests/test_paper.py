@@ -137,55 +137,203 @@ def test_fig7_inverse_kinematics():
     assert abs(th1[k] - FIG7_STATE[0]) <= bound + HALF_UNIT
 
 
-def _fig7_after(model, spread=0.0, n=1, seed=0):
-    """Fig. 7's post-impact velocity from its printed state; with spread = 1, over n draws of
-    every printed input within its rounding (half a unit of its last digit)."""
-    rng = np.random.default_rng(seed)
-    u = lambda value, half: value + spread * rng.uniform(-half, half, n)
-    ox, oy = u(0.550, HALF_UNIT), u(0.582, HALF_UNIT)
-    Vx, Vy = u(-3.0, 0.05), u(-2.91, 0.005)
-    px, py = u(FIG7_P[0], HALF_UNIT), u(FIG7_P[1], HALF_UNIT)
-    nx, ny = u(FIG7_N[0], HALF_UNIT), u(FIG7_N[1], HALF_UNIT)
+#: Fig. 7's printed impact inputs, in this order: object centre (0.550, 0.582), velocity
+#: (-3.0, -2.91), contact point, contact normal, arm state; and half a unit of each one's last
+#: printed digit (the velocity's x has one decimal, 0.05). The angular velocity 10, the mass,
+#: the inertia and e = 0.8 are taken as exact (docs/model.md, sec. 8).
+FIG7_INPUTS = np.array([0.550, 0.582, -3.0, -2.91, *FIG7_P, *FIG7_N, *FIG7_STATE])
+FIG7_HALF = np.array([HALF_UNIT, HALF_UNIT, 0.05, 0.005] + [HALF_UNIT] * 8)
+FIG7_OMEGA, FIG7_MASS, FIG7_INERTIA, FIG7_E = 10.0, 0.0175, 0.0000267, 0.8
+
+#: Table I, written out (link 2's and the bat's inertias about J2, docs/model.md, sec. 3)
+TABLE_I = dict(l1=0.55, l2=0.35, lb=0.265, d1=0.3426, d2=0.1446, db=0.4423, m1=5.6772, m2=1.0651,
+               mb=0.3433, sigma1=0.2929, sigma2=0.0412, sigmab=0.0704)
+
+
+def _fig7_library(model, X):
+    """The library's post-impact (Vx+, Vy+, omega+) and joint rates for inputs X (N, 12), ordered
+    as FIG7_INPUTS (bat_opt.model.impact and bat_opt.model.arm)."""
+    from bat_opt.model.arm import joint_velocity_after
+
+    ox, oy, Vx, Vy, px, py, nx, ny, th1, th2, t1d, t2d = np.asarray(X, dtype=float).T
     nx, ny = nx / np.hypot(nx, ny), ny / np.hypot(nx, ny)
-    th1, th2, t1d, t2d = (u(v, HALF_UNIT) for v in FIG7_STATE)
-    w = 10.0
+    w = FIG7_OMEGA
     (c1, s1), (c12, s12) = link_dirs(th1, th2)
     a = c12 * (px - ARM.l1 * c1) + s12 * (py - ARM.l1 * s1)
     rx, ry = px - ox, py - oy
     g1, g2 = contact_jacobian_n(ARM, th1, th2, a, nx, ny)
     vox, voy = contact_point_velocity(Vx, Vy, w, rx, ry)
     v_n = nx * vox + ny * voy - (g1 * t1d + g2 * t2d)
-    I = impulse(v_n, nWn_arm(ARM, th1, th2, a, nx, ny, 0.0175, 0.0000267, rx, ry, model), 0.8)
-    return object_after(Vx, Vy, w, rx, ry, nx, ny, I, 0.0175, 0.0000267)
+    I = impulse(v_n, nWn_arm(ARM, th1, th2, a, nx, ny, FIG7_MASS, FIG7_INERTIA, rx, ry, model), FIG7_E)
+    vx, vy, w2 = object_after(Vx, Vy, w, rx, ry, nx, ny, I, FIG7_MASS, FIG7_INERTIA)
+    q1, q2 = joint_velocity_after(ARM, th1, th2, t1d, t2d, a, nx, ny, I)
+    return np.column_stack([vx, vy, w2]), np.column_stack([q1, q2])
+
+
+def _perp(v):
+    return np.stack([-v[..., 1], v[..., 0]], axis=-1)
+
+
+def _fig7_independent(model, X):
+    """(Vx+, Vy+, omega+) and the joint rates after (rigid only; NaN for 'paper') of the
+    frictionless impact for inputs X (N, 12), solved here without bat_opt.model.
+
+    rigid: the 6 x 6 linear system in (I, V+, omega+, qdot+): the object's linear and angular
+    momentum change by the impulse I n at the contact (m_o dV = I n, sigma_o d omega = (r x n) I),
+    the arm's joint-space momentum by -J^T n I (M dqdot = -J^T n I, M of link 1 about J1 and of
+    link 2 with the bat as one body about the moving J2, J the Jacobian of the bat point), and the
+    restitution of a frictionless impact, v_n+ = -e v_n- (docs/model.md, sec. 5).
+    paper: the printed W of Sec. III-C as a matrix, I = -(1 + e) v_n- / n^T W n, then the object's
+    momentum balance."""
+    A = TABLE_I
+    X = np.asarray(X, dtype=float)
+    o, V, p, n, th, qd = X[:, 0:2], X[:, 2:4], X[:, 4:6], X[:, 6:8], X[:, 8:10], X[:, 10:12]
+    N = len(X)
+    n = n / np.linalg.norm(n, axis=-1, keepdims=True)
+    w = np.full(N, FIG7_OMEGA)
+    m_o, s_o, e = FIG7_MASS, FIG7_INERTIA, FIG7_E
+    l1h = np.stack([np.cos(th[:, 0]), np.sin(th[:, 0])], -1)
+    l2h = np.stack([np.cos(th[:, 0] + th[:, 1]), np.sin(th[:, 0] + th[:, 1])], -1)
+    l1p, l2p = _perp(l1h), _perp(l2h)
+    a = np.sum((p - A["l1"] * l1h) * l2h, -1)                    # contact's distance from J2
+    J = np.stack([A["l1"] * l1p + a[:, None] * l2p, a[:, None] * l2p], -1)   # columns: d/dtheta_k
+    Jn = np.einsum("nij,ni->nj", J, n)                           # J^T n
+    r = p - o
+    rp = _perp(r)
+    r_x_n = r[:, 0] * n[:, 1] - r[:, 1] * n[:, 0]
+    v_n = np.sum(n * (V + w[:, None] * rp), -1) - np.sum(Jn * qd, -1)
+    assert np.all(v_n < 0)                                       # approaching, (14)
+    if model == "paper":
+        s2bar = A["sigma2"] + A["m2"] * A["l1"] ** 2
+        sbbar = A["sigmab"] + A["mb"] * np.sum((A["l1"] * l1h + A["db"] * l2h) ** 2, -1)
+        W = (np.eye(2)[None] / m_o + np.einsum("ni,nj->nij", rp, rp) / s_o
+             + A["l1"] / A["sigma1"] * np.einsum("ni,nj->nij", l1p, A["l1"] * l1p + a[:, None] * l2p)
+             + (a * a / (s2bar + sbbar))[:, None, None] * np.einsum("ni,nj->nij", l2p, l2p))
+        I = -(1.0 + e) * v_n / np.einsum("ni,nij,nj->n", n, W, n)
+        obj = np.column_stack([V + I[:, None] * n / m_o, w + r_x_n * I / s_o])
+        return obj, np.full((N, 2), np.nan)
+    # T = 1/2 sigma1 w1^2 + 1/2 m_2b |v_J2|^2 + h (v_J2 . l2_perp)(w1 + w2) + 1/2 s_2b (w1 + w2)^2,
+    # v_J2 = l1 w1 l1_perp, h = m2 d2 + mb db, s_2b = sigma2 + sigmab (both about J2)
+    m2b, h, s2b = A["m2"] + A["mb"], A["m2"] * A["d2"] + A["mb"] * A["db"], A["sigma2"] + A["sigmab"]
+    cos2 = np.sum(l1p * l2p, -1)
+    e1, u = np.array([1.0, 0.0]), np.array([1.0, 1.0])
+    M = ((A["sigma1"] + m2b * A["l1"] ** 2) * np.outer(e1, e1)[None]
+         + (h * A["l1"] * cos2)[:, None, None] * (np.outer(e1, u) + np.outer(u, e1))[None]
+         + s2b * np.outer(u, u)[None])
+    K, b = np.zeros((N, 6, 6)), np.zeros((N, 6))
+    K[:, 0, 0], K[:, 0, 1], b[:, 0] = -n[:, 0], m_o, m_o * V[:, 0]          # m_o (V+ - V-) = I n
+    K[:, 1, 0], K[:, 1, 2], b[:, 1] = -n[:, 1], m_o, m_o * V[:, 1]
+    K[:, 2, 0], K[:, 2, 3], b[:, 2] = -r_x_n, s_o, s_o * w                   # sigma_o dw = (r x n) I
+    K[:, 3:5, 0], K[:, 3:5, 4:6] = Jn, M                                     # M dq = -J^T n I
+    b[:, 3:5] = np.einsum("nij,nj->ni", M, qd)
+    K[:, 5, 1], K[:, 5, 2], K[:, 5, 3] = n[:, 0], n[:, 1], np.sum(n * rp, -1)  # v_n+ = -e v_n-
+    K[:, 5, 4:6], b[:, 5] = -Jn, -e * v_n
+    z = np.linalg.solve(K, b[..., None])[..., 0]
+    assert np.all(z[:, 0] > 0)                                   # the bat pushes
+    return z[:, 1:4], z[:, 4:6]
+
+
+def _fig7_box():
+    """Every corner of the rounding box of the printed inputs (2^12), then 20000 points inside."""
+    corners = np.array(list(itertools.product((-1.0, 1.0), repeat=len(FIG7_INPUTS))))
+    inside = np.random.default_rng(0).uniform(-1.0, 1.0, (20000, len(FIG7_INPUTS)))
+    return FIG7_INPUTS + np.vstack([corners, inside]) * FIG7_HALF
+
+
+def test_fig7_table_i_is_the_library_arm():
+    """Bug caught: a changed default arm (Table I mistyped in bat_opt.model.arm.Arm); and the
+    independent solution below, which uses Table I as written out here, solves for the library's
+    arm."""
+    for k, v in TABLE_I.items():
+        assert getattr(ARM, k) == v, k
+
+
+@pytest.mark.parametrize("model", ["rigid", "paper"])
+def test_fig7_impact_solves_the_momentum_equations(model):
+    """Bug caught: an error in the impact chain (W, the impulse (8), the velocity jump (1)-(2),
+    the joint-rate jump) that the earlier pinned values, taken from the code's own output, would
+    only have caught if the pin was re-taken.
+
+    The library's V+ and omega+ (and, rigid, the joint rates after) for Fig. 7's printed state and
+    for every rounding of it equal the solution of the momentum and restitution equations solved
+    here (_fig7_independent), to 1e-9."""
+    X = _fig7_box()
+    lib_obj, lib_q = _fig7_library(model, X)
+    ind_obj, ind_q = _fig7_independent(model, X)
+    np.testing.assert_allclose(lib_obj, ind_obj, rtol=0, atol=1e-9)
+    if model == "rigid":
+        np.testing.assert_allclose(lib_q, ind_q, rtol=0, atol=1e-9)
+    nominal, _ = _fig7_independent(model, FIG7_INPUTS[None])
+    got, _ = _fig7_library(model, FIG7_INPUTS[None])
+    np.testing.assert_allclose(got, nominal, rtol=0, atol=1e-9)
+
+
+def _spread(model):
+    obj, _ = _fig7_independent(model, _fig7_box())
+    return obj.min(axis=0), obj.max(axis=0)
 
 
 def test_fig7_post_impact_velocity_rigid_model():
-    """Fig. 7 prints V+ = (5.493, -1.821) from the printed state. From the printed digits the
-    exact (rigid) impact gives (5.549, -1.815), 1 % off; rounding the printed inputs (the
-    velocity -3.0 has one decimal) spreads V+_x by +-2 %, and the printed V+ lies inside the
-    range the rigid model spans over that rounding."""
-    vx, vy, _ = _fig7_after("rigid")
-    assert vx[0] == pytest.approx(5.549, abs=HALF_UNIT)
-    assert vy[0] == pytest.approx(-1.815, abs=HALF_UNIT)
-    vx, vy, _ = _fig7_after("rigid", spread=1.0, n=20000)
-    assert vx.min() <= 5.493 <= vx.max()
-    assert vy.min() <= -1.821 <= vy.max()
+    """Fig. 7 prints V+ = (5.493, -1.821). The exact (rigid) impact of the printed digits gives
+    (5.549, -1.815), 1 % off (docs/model.md, sec. 8); rounding the printed inputs (half a unit of
+    each last digit; the velocity -3.0 has one decimal) spreads V+_x by about +-3 %, and the
+    printed V+ lies inside the range the rigid model spans over that rounding (every corner of
+    the box and 20000 points inside, solved by _fig7_independent). Replaces the pins (5.549,
+    -1.815), which were the code's own output. Bug caught: an impact model whose V+ leaves the
+    range the printed figure allows (together with the equality to _fig7_independent above)."""
+    v, _ = _fig7_independent("rigid", FIG7_INPUTS[None])
+    assert abs(v[0, 0] - 5.493) / 5.493 < 0.015 and abs(v[0, 1] - (-1.821)) < 0.01
+    lo, hi = _spread("rigid")
+    assert lo[0] <= 5.493 <= hi[0]
+    assert lo[1] <= -1.821 <= hi[1]
 
 
 def test_fig7_post_impact_velocity_paper_model_is_high():
     """The printed decoupled W gives V+_x about 5 % above the printed value (docs/model.md, sec. 8;
-    the W forms are in sec. 5), outside the rounding spread: one reason 'rigid' is the default."""
-    vx, vy, _ = _fig7_after("paper")
-    assert vx[0] == pytest.approx(5.746, abs=HALF_UNIT)
-    assert vy[0] == pytest.approx(-1.790, abs=HALF_UNIT)
+    the W forms are in sec. 5), and the printed 5.493 lies below the whole range that rounding
+    the printed inputs allows with it: one reason 'rigid' is the default. The range is the box's
+    corners (the map is smooth and nearly linear over it; a bounded local minimisation from the
+    lowest corner finds nothing lower by more than 1e-6). Replaces the pins (5.746, -1.790), the
+    code's own output. Bug caught: the 'paper' W drifting from the printed formula so that it
+    would (wrongly) appear to reproduce the printed V+."""
+    from scipy.optimize import minimize
+
+    v, _ = _fig7_independent("paper", FIG7_INPUTS[None])
+    assert (v[0, 0] - 5.493) / 5.493 == pytest.approx(0.046, abs=0.005)
+    lo, hi = _spread("paper")
+    start = (_fig7_box()[np.argmin(_fig7_independent("paper", _fig7_box())[0][:, 0])] - FIG7_INPUTS) / FIG7_HALF
+    res = minimize(lambda z: _fig7_independent("paper", (FIG7_INPUTS + z * FIG7_HALF)[None])[0][0, 0], start,
+                   bounds=[(-1, 1)] * len(FIG7_INPUTS), method="L-BFGS-B")
+    assert res.fun >= lo[0] - 1e-6
+    assert 5.493 < lo[0] - 0.05          # outside by more than 1 %
+    assert lo[1] <= -1.821 <= hi[1]      # (V+_y alone is inside)
 
 
 def test_fig7_post_impact_angular_velocity():
-    """The printed 52.455 rad/s is not reproducible: r_o x n is about 9 mm and each rounding of
-    the printed contact point moves it by several percent; either model gives close to 60
-    (docs/model.md, sec. 8). Checked here: the rigid model's value and its sign."""
-    _, _, w = _fig7_after("rigid")
-    assert 55.0 < w[0] < 65.0
+    """The printed omega+ = 52.455 rad/s is not reproduced: the rigid impact of the printed digits
+    gives 59.93 (the printed W 61.08), and r_o x n is only about 9 mm, so each rounding of the
+    printed contact point moves omega+ by several percent (docs/model.md, sec. 8). Even so, the
+    whole rounding box of the printed inputs spans about 53.6 .. 66.1 rad/s with the rigid model
+    (54.6 .. 67.4 with the printed W): the printed 52.455 lies below both, so rounding alone does
+    not explain it. Checked here: the library's value against _fig7_independent, and where 52.455
+    lies with respect to the rounding spread of either model.
+    (The former check was a band 55 < omega+ < 65 around the code's own output.) Bug caught: a
+    wrong angular impulse (r_o x n) I / sigma_o, e.g. a sign or a lever arm off by millimetres,
+    which the band could not see."""
+    v, _ = _fig7_independent("rigid", FIG7_INPUTS[None])
+    got, _ = _fig7_library("rigid", FIG7_INPUTS[None])
+    assert got[0, 2] == pytest.approx(v[0, 2], abs=1e-9)
+    from scipy.optimize import minimize
+
+    for model in ("rigid", "paper"):
+        lo, hi = _spread(model)
+        assert lo[2] > 52.455 + 1.0 and hi[2] < 70.0, (model, lo[2], hi[2])
+        # the corners hold the minimum: a bounded local minimisation from the lowest finds no less
+        box = _fig7_box()
+        start = (box[np.argmin(_fig7_independent(model, box)[0][:, 2])] - FIG7_INPUTS) / FIG7_HALF
+        res = minimize(lambda z: _fig7_independent(model, (FIG7_INPUTS + z * FIG7_HALF)[None])[0][0, 2], start,
+                       bounds=[(-1, 1)] * len(FIG7_INPUTS), method="L-BFGS-B")
+        assert res.fun >= lo[2] - 1e-6
 
 
 def test_fig7_printed_velocity_misses_its_target():

@@ -295,22 +295,89 @@ def test_ik_configurations_touch_the_contact(r, phi, alpha, branch):
 
 # ==== (26)-(31): the exact set of theta1_dot ==================================================
 
-def _set_vs_dense(dt1, dt2, lam1, lam2, T, n=20001, near=1e-6):
+def _brute_margin(x, dt1, dt2, lam1, lam2, T, eps=(0.0, 0.0), n_tau=1000):
+    """Brute force of (26), (27), (29), (30), Omega written from the paper's inequalities, not from
+    (31) or bat_opt.model.swing. For theta1_dot = x (theta2_dot = lam1 + lam2 x) and each tau1 of
+    the grid T k / n_tau, k = 1..n_tau, on (0, T]: tau = dtheta1 / theta1_dot + tau1 / 2 and
+    tau2 = 2 (tau - dtheta2 / theta2_dot) (eq. (27) for both joints), and the inequalities
+    tau2 > 0, tau > tau1, tau > tau2, tau <= T (30) and |theta_k_dot| + eps_k Phi_k <= Phi_k tau_k
+    (29; eps_k = Phi_k / j_k for the jerk-limited model, 0 for the paper's), each written as a
+    margin in seconds (>= 0 when it holds; (29) divided by Phi_k). Returns (m, h): m the largest
+    over the grid of the smallest margin (-inf where (26) or Omega fails: |theta_k_dot| <=
+    Omega_k, theta_k_dot dtheta_k > 0), h = T / n_tau the grid step.
+
+    m > 0: some grid tau1 satisfies everything, a witness: x is feasible. Every margin moves by at
+    most h (tau2, tau - tau1, tau - tau2, tau, tau_k) when tau1 moves by one step, and some grid
+    point is within h of any tau1 in (0, T]: so m < -h means no tau1 at all, x is infeasible.
+    Between the two lies what the grid cannot resolve."""
     (w1, w2), (d1, d2) = ARM.omega, ARM.phi
-    lo, hi, ok = velocity_set(ARM, dt1, dt2, lam1, lam2, T)
-    x = np.linspace(-w1, w1, n)
+    x = np.atleast_1d(np.asarray(x, dtype=float))
     y = lam1 + lam2 * x
-    with np.errstate(divide="ignore", invalid="ignore"):
-        l, r = timing_bounds(dt1, dt2, x, y, d1, d2, T)
-        truth = (x * dt1 > 0) & (y * dt2 > 0) & (np.abs(y) <= w2) & (l <= r)
-    inset = np.zeros(n, dtype=bool)
+    tau1 = T * np.arange(1, n_tau + 1) / n_tau
+    m = np.full(len(x), -np.inf)
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        signs = (x * dt1 > 0) & (y * dt2 > 0) & (np.abs(x) <= w1) & (np.abs(y) <= w2)
+        idx = np.flatnonzero(signs)
+        for i in range(0, len(idx), 256):
+            j = idx[i:i + 256]
+            xs, ys = x[j, None], y[j, None]
+            tau = dt1 / xs + 0.5 * tau1
+            tau2 = 2.0 * (tau - dt2 / ys)
+            g = np.minimum(np.minimum(tau2, tau - tau1), np.minimum(tau - tau2, T - tau))
+            g = np.minimum(g, tau1 - (np.abs(xs) / d1 + eps[0]))
+            g = np.minimum(g, tau2 - (np.abs(ys) / d2 + eps[1]))
+            m[j] = np.max(np.where(np.isnan(g), -np.inf, g), axis=1)
+    return m, T / n_tau
+
+
+#: distances from the set's breakpoints at which it is sampled [rad/s]
+OFFSETS = np.geomspace(1e-5, 1e-2, 7)
+
+
+def _set_vs_dense(dt1, dt2, lam1, lam2, T, eps=(0.0, 0.0), n=201, near=1e-6, extra=()):
+    """velocity_set against the brute force :func:`_brute_margin` at n grid values of theta1_dot over
+    [-Omega_1, Omega_1], the midpoint of every piece velocity_set returns (so that a narrow piece
+    is sampled too), values 1e-5 .. 1e-2 either side of each breakpoint (where a misplaced boundary
+    shows) and ``extra``, farther than ``near`` from every breakpoint of the pieces (the
+    paper's strict inequalities are checked non-strict there). A value in the set must not be
+    one the brute force proves infeasible (margin < -h); a value it proves feasible (margin > 0)
+    must be in the set; values in between are what the tau1 grid cannot resolve and are not
+    compared."""
+    w1 = ARM.omega[0]
+    lo, hi, ok = velocity_set(ARM, dt1, dt2, lam1, lam2, T, eps)
+    mids = 0.5 * (lo + hi)
+    bps = np.unique(np.concatenate([lo, hi]))
+    # either side of every breakpoint, from 1e-5 to 1e-2 rad/s away: a misplaced boundary of the
+    # set shows there
+    offsets = np.concatenate([-OFFSETS, OFFSETS])
+    near_bps = (bps[:, None] + offsets[None, :]).ravel()
+    x = np.concatenate([np.linspace(-w1, w1, n), mids, near_bps, np.asarray(extra, dtype=float)])
+    x = x[np.abs(x) <= w1]
+    inset = np.zeros(len(x), dtype=bool)
     for a, b, o in zip(lo, hi, ok):
         if o:
             inset |= (x >= a) & (x <= b)
-    bps = np.unique(np.concatenate([lo, hi]))
     far = np.min(np.abs(x[:, None] - bps[None, :]), axis=1) > near
-    bad = np.flatnonzero((truth != inset) & far)
-    return bad, x, truth, lo, hi, ok
+    m, h = _brute_margin(x, dt1, dt2, lam1, lam2, T, eps)
+    strict, loose = m > 0, m >= -h
+    bad = np.flatnonzero(far & ((inset & ~loose) | (strict & ~inset)))
+    unresolved = int(np.sum(far & loose & ~strict & ~inset)) + int(np.sum(far & inset & ~strict))
+    return bad, x, np.where(inset, loose, strict), lo, hi, ok, (int(far.sum()), unresolved)
+
+
+def test_velocity_set_brute_force_resolves_almost_every_value():
+    """Bug caught: a brute force (below) too coarse to decide, which would make the velocity-set
+    tests vacuous. Guard for the two tests around it: the values the tau1 grid cannot resolve (not compared)
+    are a small share of those compared, on 200 seeded draws of the same family, so the brute
+    force decides almost every comparison."""
+    rng = np.random.default_rng(7)
+    compared = unresolved = 0
+    for _ in range(200):
+        lam2 = [rng.uniform(-6, 6), 0.0, rng.choice([-1, 1]) * 10.0 ** -rng.uniform(6, 10)][rng.integers(3)]
+        *_, (c, u) = _set_vs_dense(rng.uniform(-1.5, 1.5), rng.uniform(-4, 4), rng.uniform(-8, 8), lam2,
+                                   rng.uniform(0.02, 0.8), EPS[rng.integers(2)])
+        compared, unresolved = compared + c, unresolved + u
+    assert compared > 30000 and unresolved <= 0.01 * compared, (compared, unresolved)
 
 
 def _describe(bad, x, truth):
@@ -327,10 +394,36 @@ tiny = signed(6, 10).map(lambda v: float(np.copysign(10.0 ** -abs(v), v)))   # +
 small_or_any = st.one_of(fl(-6, 6), tiny, st.just(0.0))
 
 
+#: (eps_1, eps_2) of the paper's (29) and of the jerk-limited one with the default jerk limits
+EPS = [(0.0, 0.0), tuple(d / j for d, j in zip(ARM.phi, ARM.jerk))]
+
+uniform_cases = st.tuples(fl(-1.5, 1.5), fl(-4, 4), fl(-8, 8), small_or_any, fl(0.02, 0.8))
+
+
+@st.composite
+def cross_cases(draw):
+    """Cases where the cross terms of (31) decide: with r_k = dtheta_k / theta_k_dot at a state
+    (x0, y0), r2 / r1 in [0.3, 0.8] puts |theta1_dot| / delta1 <= 4 r2 - 2 r1 near its edge and
+    r2 / r1 in [1.3, 2.6] puts |theta2_dot| / delta2 + 2 r2 <= 4 r1 there (uniform draws of
+    dtheta_k rarely do: the single-joint bounds are closed forms, the cross terms are not)."""
+    x0, y0 = draw(signed(0.01, 0.84)), draw(signed(0.01, 4.95))
+    r1 = draw(fl(0.005, 0.4))
+    r2 = r1 * draw(st.one_of(fl(0.3, 0.8), fl(1.3, 2.6)))
+    lam2 = draw(small_or_any)
+    T = max(r1, r2) + draw(fl(0.0, 0.3))
+    return x0 * r1, y0 * r2, y0 - lam2 * x0, lam2, T
+
+
 @prop(300)
-@given(dt1=fl(-1.5, 1.5), dt2=fl(-4, 4), lam1=fl(-8, 8), lam2=small_or_any, T=fl(0.02, 0.8))
-def test_velocity_set_matches_dense_sampling(dt1, dt2, lam1, lam2, T):
-    bad, x, truth, *_ = _set_vs_dense(dt1, dt2, lam1, lam2, T)
+@given(case=st.one_of(uniform_cases, cross_cases()), eps=st.sampled_from(EPS))
+def test_velocity_set_matches_dense_sampling(case, eps):
+    """Bug caught: an error in (31) as bat_opt.model.swing writes it (timing_terms /
+    timing_bounds, which velocity_set itself calls, so a reference built on them shares it: e.g.
+    the max of (31)'s left side taken as a min, or one of its terms dropped), in the cubics of
+    the cross terms, or in the jerk-limited eps terms: the set against a brute force over tau1
+    written from the paper's inequalities (_brute_margin)."""
+    dt1, dt2, lam1, lam2, T = case
+    bad, x, truth, *_ = _set_vs_dense(dt1, dt2, lam1, lam2, T, eps)
     assert len(bad) == 0, _describe(bad, x, truth)
 
 
@@ -339,7 +432,9 @@ def test_velocity_set_matches_dense_sampling(dt1, dt2, lam1, lam2, T):
        extra=fl(0.01, 0.3), slack=fl(0.0, 0.2), lam2=small_or_any)
 def test_velocity_set_contains_a_constructed_feasible_state(x0, y0, f1, f2, extra, slack, lam2):
     """Build a swing that satisfies (26)-(30) with margin, derive dtheta_k from (27), and check the
-    set holds its theta1_dot and agrees with dense sampling (non-empty cases)."""
+    set holds its theta1_dot and agrees with the brute force of the paper's inequalities
+    (_brute_margin; formerly with timing_bounds, which velocity_set calls). Bug caught: a set
+    that loses feasible states near the edges of (31) or misplaces its boundaries there."""
     d1, d2 = ARM.phi
     t1 = abs(x0) / d1 / f1              # (29) with margin: tau_k delta_k > |theta_k_dot|
     t2 = abs(y0) / d2 / f2
@@ -347,7 +442,7 @@ def test_velocity_set_contains_a_constructed_feasible_state(x0, y0, f1, f2, extr
     T = tau + slack                      # (30)
     dt1, dt2 = x0 * (tau - t1 / 2), y0 * (tau - t2 / 2)   # (27), so (26) holds
     lam1 = y0 - lam2 * x0
-    bad, x, truth, lo, hi, ok = _set_vs_dense(dt1, dt2, lam1, lam2, T)
+    bad, x, truth, lo, hi, ok, _ = _set_vs_dense(dt1, dt2, lam1, lam2, T, extra=[x0])
     assert len(bad) == 0, _describe(bad, x, truth)
     inside = np.any(ok & (lo <= x0) & (x0 <= hi))
     near_bp = np.min(np.abs(np.concatenate([lo, hi]) - x0)) <= 1e-6
@@ -463,15 +558,135 @@ def test_reach_interval_contains_the_hit_time(thrown):
     assert window[0] <= t_hit <= window[1]
 
 
+def _joint_time_fraction(D, tau, delta, omega, lam, f=0.9, top=0.9):
+    """u = tau_k / tau for a joint that moves D = |dtheta_k| > 0 in a swing of tau [s] by the
+    profile of (27), theta_k_dot = dtheta_k / (tau (1 - u / 2)), with margins: (29) with a factor
+    f, |theta_k_dot| <= f delta tau_k, i.e. D <= f delta tau^2 u (1 - u / 2); Omega with f,
+    u <= 2 (1 - D / (f omega tau)); and tau_k <= top tau. ``lam`` in [0, 1] picks u between the
+    smallest and the largest such u. None if no u qualifies."""
+    k = D / (f * delta * tau * tau)                      # u (1 - u/2) >= k
+    if k >= top * (1 - top / 2):
+        return None
+    u_lo = 1.0 - np.sqrt(1.0 - 2.0 * k)
+    u_hi = min(top, 2.0 * (1.0 - D / (f * omega * tau)))
+    if not u_lo < u_hi:
+        return None
+    return u_lo + lam * (u_hi - u_lo)
+
+
+@st.composite
+def constructed_hits(draw):
+    """A problem built backwards from a hit state that Algorithm 1 can find, so that (almost)
+    every example has a plan.
+
+    At a hit time t_hit on the scan's grid (0.005 s steps), the object (ellipse, circle or the
+    hexagon of bat_opt.analysis.random_problems, at a drawn angle) touches the bat at one of the
+    planner's own contact samples (the sampling of problem.planner at that angle), on the bat
+    with 3 cm to spare at either end; the arm's pose is the one whose bat line has that normal,
+    and its rates follow the profile of (27) from the start pose (0, 3) with margins in every
+    swing constraint: tau <= 0.95 (t_hit - tau_p), tau_k <= 0.9 tau, |theta_k_dot| <= 0.9 Phi_k tau_k
+    and <= 0.9 Omega_k (29), (30). The object approaches the bat (v_n <= -0.3 m/s); the target is
+    put on the re-simulated outgoing flight, 1.3-3 m from J1, so the hit state solves (12) with
+    c > 0 (14). Constructions that cannot meet all this are rejected (assume)."""
+    A, g = ARM, 9.81
+    (d1, d2), (w1, w2) = A.phi, A.omega
+    tau_p = 0.005
+    t_hit = 0.005 * draw(st.integers(60, 110))                 # 0.30 .. 0.55 s
+    T = t_hit - tau_p
+    tau = T * draw(fl(0.7, 0.95))
+    # joint 1: a displacement it can make in tau
+    u1_lam = draw(fl(0.2, 0.8))
+    D1_max = min(0.9 * d1 * tau * tau * 0.45, 0.9 * w1 * tau * 0.55)   # at u = 0.9 either bound
+    dtheta1 = draw(signed(0.05, 0.95)) * D1_max
+    u1 = _joint_time_fraction(abs(dtheta1), tau, d1, w1, u1_lam)
+    assume(u1 is not None)
+    theta1 = dtheta1                                            # start pose theta1 = 0
+    # the object and its contact: one of the planner's samples
+    shape = draw(st.sampled_from(SHAPES))
+    size1, size2 = draw(fl(0.03, 0.08)), draw(fl(0.03, 0.08))
+    obj = {"shape": shape, "mass": 0.0175}
+    if shape == "ellipse":
+        obj.update(semi_axes=[size1, size2], inertia=0.0175 * (size1**2 + size2**2) / 4)
+    elif shape == "circle":
+        obj.update(radius=0.75 * size1, inertia=0.0175 * (0.75 * size1) ** 2 / 2)
+    else:
+        from bat_opt.analysis.random_problems import HEXAGON
+        obj.update(vertices=HEXAGON, inertia=3.01e-5)
+    phi = draw(fl(0.0, 2 * np.pi))
+    spec = bat_opt.problem_from_dict({"object": obj, "throw": {"position": [2.0, 1.0], "velocity": [-3.0, 0.0]},
+                                      "task": {"target": [3.0, 0.0]}})
+    rx, ry, nx, ny, _ = (v[0] for v in spec.object.shape.contacts(np.array([phi]), spec.planner.samples,
+                                                                    spec.planner.vertex_normals))
+    # normals pointing forward (n_x > 0.2) whose bat direction theta1 + theta2 (n = -l2_perp, the
+    # face of the text) puts theta2 in the standard branch
+    psi = np.arctan2(ny, nx) + np.pi / 2
+    theta2_all = np.mod(psi - theta1 + 0.9, 2 * np.pi) - 0.9
+    u2_lam = draw(fl(0.2, 0.8))
+    usable = [k for k in np.flatnonzero((nx > 0.2) & (theta2_all <= 3.0) & (np.abs(theta2_all - 3.0) >= 0.05))
+              if _joint_time_fraction(abs(theta2_all[k] - 3.0), tau, d2, w2, u2_lam) is not None]
+    assume(len(usable) > 0)
+    i = int(usable[draw(st.integers(0, len(usable) - 1))])
+    theta2 = float(theta2_all[i])
+    dtheta2 = theta2 - 3.0
+    u2 = _joint_time_fraction(abs(dtheta2), tau, d2, w2, u2_lam)
+    th1d = dtheta1 / (tau * (1 - u1 / 2))
+    th2d = dtheta2 / (tau * (1 - u2 / 2))
+    # the contact on the bat, the object's centre behind it
+    n = np.array([nx[i], ny[i]])
+    l1h = np.array([np.cos(theta1), np.sin(theta1)])
+    l2h = np.array([np.cos(theta1 + theta2), np.sin(theta1 + theta2)])
+    a = draw(fl(A.l2 + 0.03, A.l2 + A.lb - 0.03))
+    p = A.l1 * l1h + a * l2h
+    o = p - np.array([rx[i], ry[i]])
+    # approaching contact: the object's contact-point velocity against the bat's, along n
+    vx, vy, w = draw(fl(-5, -2)), draw(fl(-2, 3)), draw(fl(-15, 15))
+    v_o = np.array([vx - w * ry[i], vy + w * rx[i]])
+    v_b = A.l1 * th1d * perp(l1h) + a * (th1d + th2d) * perp(l2h)
+    assume(n @ (v_o - v_b) <= -0.3)
+    impact, energy_model = draw(st.sampled_from(MODELS)), draw(st.sampled_from(MODELS))
+    e = draw(fl(0.3, 1.0))
+    free = bat_opt.model.flight.FreeFlight.through((o[0], o[1], vx, vy, phi, w), t_hit, g)
+    data = {"object": obj,
+            "throw": {"position": list(free.position), "velocity": list(free.velocity), "angle": free.angle,
+                      "angular_velocity": w},
+            "task": {"target": [3.0, 0.0], "restitution": e},
+            "model": {"impact": impact, "energy": energy_model, "gravity": g}}
+    P = bat_opt.problem_from_dict(data)
+    sim = resimulate(P, t_hit, (theta1, theta2), (th1d, th2d))
+    assume(abs(sim.gap) <= 1e-9 and abs(sim.a - a) <= 1e-9 and sim.impulse > 0)   # the constructed contact
+    # the target on the outgoing flight, 1.3 .. 3 m from J1
+    Vx, Vy = sim.velocity_after
+    R = draw(fl(1.3, 3.0))
+    ts = np.linspace(0.0, 3.0, 30001)
+    xs, ys = o[0] + Vx * ts, o[1] + Vy * ts - 0.5 * g * ts * ts
+    out = np.flatnonzero((np.hypot(xs, ys) >= R) & (xs > 0.3))
+    assume(Vx > 0.5 and len(out) > 0)
+    j = out[0]
+    assume(max(abs(xs[j]), abs(ys[j])) <= 90.0)
+    P = P.with_task(target=(float(xs[j]), float(ys[j])))
+    return P, (t_hit, (theta1, theta2), (th1d, th2d))
+
+
 @prop(150)
-@given(throws())
-def test_planned_hits_resimulate_to_the_target(thrown):
-    P, _, _ = thrown
+@given(constructed_hits())
+def test_planned_hits_resimulate_to_the_target(constructed):
+    """Every plan re-simulates to the target within TARGET_TOL and satisfies every constraint.
+
+    Bug caught: a planner or verification error that shows only on plans (a wrong pose, rate,
+    timing, contact or energy reported). The problems are built backwards from hit states the
+    planner can find (constructed_hits), so that (almost) every example reaches the assertions:
+    with the random throws of bat_opt.analysis.random_problems most examples had no plan."""
+    P, (t_hit, theta, theta_dot) = constructed
+    # the constructed state itself is a hit (checked with the re-simulation)
+    sim0 = resimulate(P, t_hit, theta, theta_dot)
+    assert sim0.target_error <= 1e-6 and abs(sim0.gap) <= 1e-9
     plan = discretised.plan(P)
     event(f"status {plan.status.value}")
     assert plan.status != bat_opt.Status.CHECK_FAILED, plan.reason
-    if not plan.ok:
-        return
+    # a feasible state exists at t_hit (one of the planner's own candidates), so Algorithm 1 has a
+    # plan, at t_hit or earlier
+    assert plan.ok, (plan.status, plan.reason)
+    assert plan.t_hit <= t_hit + 1e-9
     sim = resimulate(P, plan.t_hit, plan.theta, plan.theta_dot)
     assert sim.target_error <= TARGET_TOL
     checks = check_plan(P, plan, sim)

@@ -76,15 +76,40 @@ def test_fixed_hit_time_and_models(capsys):
     assert d["target_error"] < TARGET_TOL
 
 
+#: the exit code of `bat-opt solve examples/NAME` for every example file (measured with the
+#: command). Every example is built to have a plan (docs/architecture.md, "A new shape": "a
+#: problem that has a plan"), so all are 0; an infeasible example added here would need a 1 and a
+#: comment saying which condition removes its last candidate.
+EXPECTED_EXIT = {
+    "capsule.toml": 0,           # scan hits at t = 0.37 s
+    "fig5_6_ellipse.toml": 0,    # the built-in default problem, a scan
+    "fig7_polygon.toml": 0,      # scan hits at t = 0.415 s (hit_time unset)
+    "fig8a_pingpong.toml": 0,    # hit_time = 0.45 s, with tau_p = 0.0025 s
+    "fig8b_hexagon.toml": 0,     # hit_time = 0.3 s
+}
+
+
+def test_every_example_has_an_expected_exit_code():
+    """Bug caught: an example file added (or renamed) without its expected exit code, which the
+    test below would then not check."""
+    assert {p.name for p in TOMLS} == set(EXPECTED_EXIT)
+
+
 @pytest.mark.parametrize("path", TOMLS, ids=[p.name for p in TOMLS])
 def test_every_example(capsys, path):
+    """Bug caught: an example that silently stopped (or started) having a plan; the old test
+    accepted exit 0 or 1 for every example."""
+    want = EXPECTED_EXIT[path.name]
     code, out, err = run_cli(capsys, "solve", path, "--json")
-    assert code in (0, 1), err
+    assert code == want, (code, err)
     d = json.loads(out)
-    if code == 0:
+    if want == 0:
         assert d["status"] == "ok" and d["target_error"] < TARGET_TOL
     else:
         assert d["status"] == "infeasible" and d["reason"] and "eliminated" in d
+    # the summary output exits with the same code
+    code, _, err = run_cli(capsys, "solve", path)
+    assert code == want, (code, err)
 
 
 def test_examples_exist():
@@ -222,7 +247,7 @@ def test_simulate_cli(capsys):
 
 @pytest.mark.parametrize("argv, words", [
     (["simulate", "--throws", "0"], "argument --throws: 0: must be an integer in [1, 100000]"),
-    (["simulate", "--jobs", "0"], "argument --jobs: 0: must be an integer in [1, 64]"),
+    (["simulate", "--workers", "0"], "argument --workers: 0: must be an integer in [1, 64]"),
     (["simulate", "--drop", "1.5"], "--drop 1.5"),
 ])
 def test_simulate_bad_options_exit_2(capsys, argv, words):

@@ -5,7 +5,7 @@ file left half-written)."""
 
 import pytest
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, assert_png_drawn
 
 DEFAULT = (EXAMPLES / "fig5_6_ellipse.toml").read_text()
 
@@ -159,7 +159,9 @@ def test_every_plot_says_where_it_went(run, tmp_path, command, extra):
     code, out, err = run(*argv)
     assert code in (0, 1), err
     assert f"plot      {tmp_path / 'fig.png'}" in out + err
-    assert (tmp_path / "fig.png").read_bytes()[:4] == b"\x89PNG"
+    # not just a PNG header: an image of a sensible size with something drawn on it (bug caught:
+    # a command saving an empty figure, e.g. before drawing or after clearing it)
+    assert_png_drawn(tmp_path / "fig.png")
 
 
 # --- help -------------------------------------------------------------------------------------

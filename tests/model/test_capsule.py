@@ -17,7 +17,7 @@ from bat_opt.model.constants import TARGET_TOL
 from bat_opt.model.shapes import SHAPES, Capsule
 from bat_opt.problem import ProblemError, problem_from_dict
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, assert_png_drawn
 
 H, R = 0.05, 0.025
 CAP = Capsule(H, R)
@@ -148,4 +148,4 @@ def test_the_cli_commands_and_plots_work_on_the_capsule(run, tmp_path):
         code, out, err = run(*argv)
         assert code == 0, (argv, err)
     for name in ("bat", "poses", "cmd", "region", "sim"):
-        assert (tmp_path / f"{name}.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert_png_drawn(tmp_path / f"{name}.png")   # a drawn image, not only a PNG header

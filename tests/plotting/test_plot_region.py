@@ -20,6 +20,8 @@ from bat_opt.plotting import plot_region
 from bat_opt.plotting.region import _REGION_COLUMNS, _pose_runs, _region_grid
 from bat_opt import solve
 
+from conftest import assert_png_drawn
+
 T_HIT = 0.39  # Sec. IV, Fig. 6
 POINTS = 400
 
@@ -135,6 +137,7 @@ def test_region_infeasible_hit_time(problem, tmp_path):
     assert not with_gid(ax, "region_") and not with_gid(ax, "constraint_")
     assert any(Status.OUT_OF_REACH.value in t for t in legend_texts(ax))
     fig.savefig(tmp_path / "bad.png")
+    assert_png_drawn(tmp_path / "bad.png")
 
 
 def test_region_poses_without_velocities(problem):
@@ -147,6 +150,7 @@ def test_region_poses_without_velocities(problem):
 
 
 def test_region_saves_png(fig, tmp_path):
+    """Bug caught: a figure that saves as an empty (or tiny) image."""
     out = tmp_path / "region.png"
-    fig.savefig(out, dpi=60)
-    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    fig.savefig(out, dpi=80)
+    assert_png_drawn(out)

@@ -16,6 +16,8 @@ from bat_opt.plan import Status
 from bat_opt.plotting import plot_batting, plot_poses
 from bat_opt.model.flight import FreeFlight
 
+from conftest import EXAMPLES, assert_png_drawn
+
 
 @pytest.fixture(scope="module")
 def problem():
@@ -213,15 +215,95 @@ def test_poses_rejects_empty_times(problem):
 # --- output ----------------------------------------------------------------------------------
 
 def test_save_png(problem, good, poses_fig, tmp_path):
+    """Bug caught: a figure that saves as a blank or tiny image (the PNG header alone says
+    nothing about what is drawn)."""
     for name, fig in (("batting.png", plot_batting(problem, good)),
                       ("infeasible.png", plot_batting(problem, plan(problem, hit_time=0.1))),
                       ("poses.png", poses_fig)):
         path = tmp_path / name
-        fig.savefig(path, dpi=40)
-        assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        fig.savefig(path, dpi=80)
+        assert_png_drawn(path)
 
 
 def test_no_pyplot():
     src = inspect.getsource(plotting)
     assert "import pyplot" not in src and "matplotlib.pyplot" not in src and "plt." not in src
     assert "matplotlib.use(" not in src and ".show(" not in src
+
+
+# --- plot_commands ---------------------------------------------------------------------------
+
+@pytest.fixture(scope="module")
+def commands(problem, good):
+    from bat_opt.trajectory.commands import build_commands
+
+    cmd = build_commands(problem, good, "ruckig")
+    assert cmd.made
+    return cmd
+
+
+def test_commands_plot_draws_every_signal_with_its_limits(problem, good, commands, tmp_path):
+    """Bug caught: a commands plot that loses a panel, draws the wrong joint's (or a truncated)
+    signal, or puts the hit or the limits in the wrong place.
+
+    Four rows (position, velocity, acceleration, torque) by two joints; each panel's curve is the
+    command itself against the file's time, the limits are at Omega, Phi, the torque limits and
+    Theta, and the hit is marked at the commanded hit time."""
+    from bat_opt.plotting import plot_commands
+
+    cmd, arm = commands, problem.arm
+    fig = plot_commands(problem, good, cmd)
+    assert isinstance(fig, Figure) and len(fig.axes) == 8
+    ranges = (arm.theta1_range, problem.theta2_limits)
+    limits = {"velocity": arm.omega, "acceleration": arm.phi, "torque": arm.torque}
+    for j in range(2):
+        for name, data in (("position", cmd.q), ("velocity", cmd.dq), ("acceleration", cmd.ddq),
+                           ("torque", cmd.torque)):
+            (ax,) = [a for a in fig.axes if has_gid(a, f"{name}_{j + 1}")]
+            line = by_gid(ax, f"{name}_{j + 1}")
+            np.testing.assert_array_equal(line.get_xdata(), cmd.t)
+            np.testing.assert_array_equal(line.get_ydata(), data[:, j])
+            want = ranges[j] if name == "position" else (-limits[name][j], limits[name][j])
+            got = sorted(float(l.get_ydata()[0]) for l in ax.get_lines()
+                         if str(l.get_gid()).startswith(f"limit_{name}_{j + 1}"))
+            np.testing.assert_allclose(got, sorted(want))
+            hit = by_gid(ax, "hit")
+            assert float(hit.get_xdata()[0]) == pytest.approx(cmd.t_hit)
+    # the hit row holds the planned hit state
+    np.testing.assert_allclose(cmd.q[cmd.hit_index], good.theta, atol=1e-4)
+    assert f"{cmd.peak_tip_speed:.2f} m/s" in fig.get_suptitle()
+    fig.savefig(tmp_path / "cmd.png", dpi=60)
+    assert_png_drawn(tmp_path / "cmd.png")
+
+
+# --- plot_simulation -------------------------------------------------------------------------
+
+def test_simulation_plot_counts_the_hits_and_shows_the_throw(tmp_path):
+    """Bug caught: a simulation plot whose histogram loses throws, whose thresholds are not
+    Table II's 0.1 and 0.3 m, or whose right panel shows another throw, flight or target."""
+    from bat_opt import load_problem
+    from bat_opt.plotting import plot_simulation
+    from bat_opt.sim.closed_loop import LoopSettings, simulate
+
+    P = load_problem(EXAMPLES / "fig8a_pingpong.toml").with_task(hit_time=None)
+    outs, hand = simulate(P, 3, seed=2, settings=LoopSettings(contact="static"), progress=False)
+    planned = [o for o in outs if o.planned]
+    assert planned
+    fig = plot_simulation(P, {"plan-once": outs}, hand)
+    assert isinstance(fig, Figure) and len(fig.axes) == 2
+    ax, ax2 = fig.axes
+    bars = [a for a in ax.patches if a.get_gid() == "hist_plan-once"]
+    finite = [o for o in planned if np.isfinite(o.target_error)]
+    assert sum(b.get_height() for b in bars) == len(finite)
+    vlines = sorted(float(l.get_xdata()[0]) for l in ax.get_lines())
+    np.testing.assert_allclose(vlines, [0.1, 0.3])
+    # the first planned throw: its true flight from the release to the hit, and the target
+    pick = planned[0]
+    truth = xy(by_gid(ax2, "truth"))
+    np.testing.assert_allclose(truth[0], hand[pick.index].position, atol=1e-12)
+    np.testing.assert_allclose(truth[-1], np.stack(hand[pick.index].flight().at(pick.t_hit))[:2], atol=1e-9)
+    (target,) = [l for l in ax2.get_lines() if l.get_marker() == "x"]
+    np.testing.assert_allclose(xy(target), [P.task.target])
+    assert f"throw {pick.index}" in ax2.get_title() and pick.category in ax2.get_title()
+    fig.savefig(tmp_path / "sim.png", dpi=80)
+    assert_png_drawn(tmp_path / "sim.png")

@@ -1,0 +1,43 @@
+"""The benchmark scripts run: each in its quick mode (BAT_OPT_QUICK=1, a few problems and runs),
+headless, as a user runs it, must exit 0 and print its table.
+
+Bug caught: a benchmark script broken by a change of the library it measures (a renamed
+option, field or function), which nothing else runs. The quick mode's numbers are not checked:
+they are a handful of runs.
+"""
+
+import os
+import subprocess
+import sys
+
+import pytest
+
+from conftest import ROOT
+
+#: script -> lines its output must contain (the table header and the rule below it)
+TABLES = {
+    "sampling_tradeoff.py": ["| samples | ellipse t=0.38 | ball t=0.45 | max dE [J] |",
+                             "| vertex_normals | fig7 t=0.415 | fig8b t=0.3 | max dE [J] |",
+                             "| reference E [J] |"],
+    "discretised_speed.py": ["| problem | what | result | hit times evaluated | median [ms] | p95 [ms] | IQR [ms] |",
+                             "|---|---|---|---:|---:|---:|---:|",
+                             "| fig8b_hexagon | scan, min-energy |"],
+    "nlp_starts_and_warm.py": ["random problems have a discretised plan (seed 5)",
+                               "Part 1: start strategies", "  best      median", "  all       median",
+                               "Part 2: the hit time moves by one camera frame", "  warm: median"],
+    "wam_commands.py": ["| swing model | planner | generator | plans | swing fits budget |",
+                        "| paper | discretised | ruckig |", "| jerk-limited | nlp | toppra |"],
+}
+
+
+@pytest.mark.parametrize("script", sorted(TABLES))
+def test_benchmark_runs_in_quick_mode(script):
+    """Bug caught: a benchmark that no longer runs (exit code, traceback) or no longer prints its
+    table, after a change of the library API it calls."""
+    env = dict(os.environ, BAT_OPT_QUICK="1", MPLBACKEND="Agg")
+    r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script)], capture_output=True, text=True,
+                       env=env, cwd=ROOT, timeout=120)
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert "Traceback" not in r.stderr
+    for line in TABLES[script]:
+        assert line in r.stdout, f"{script}: {line!r} not printed\n{r.stdout[-2000:]}"
