@@ -176,7 +176,7 @@ def velocity_set(arm: Arm, dtheta1, dtheta2, lam1, lam2, budget, eps=(0.0, 0.0))
     lo, hi = pts[..., :-1], pts[..., 1:]
     x = 0.5 * (lo + hi)
     y = lam1[..., None] + lam2[..., None] * x
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         lhs, rhs = timing_bounds(dtheta1[..., None], dtheta2[..., None], x, y, d1, d2, T[..., None], eps)
         ok = ((x * dtheta1[..., None] > 0) & (y * dtheta2[..., None] > 0) & (np.abs(x) <= w1)
               & (np.abs(y) <= w2) & (lhs <= rhs) & (hi > lo) & ~empty[..., None])
