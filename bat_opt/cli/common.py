@@ -8,6 +8,8 @@ import contextlib
 import math
 import os
 import sys
+import shutil
+import subprocess
 import tempfile
 from dataclasses import replace
 from pathlib import Path
@@ -248,3 +250,69 @@ def apply_hit_time(args, problem, planner):
 def fmt_vec(v, nd=3):
     """A vector as "(x, y)" with nd decimals ("nan" where not finite)."""
     return "(" + ", ".join("nan" if not math.isfinite(x) else f"{x:.{nd}f}" for x in v) + ")"
+
+
+#: the animation formats, by FILE's extension
+ANIMATION_FORMATS = ("gif", "mp4")
+#: how the clip is timed (bat_opt.plotting.animation's FPS, SLOWDOWN and MAX_SPAN; a test holds
+#: them equal, and this module does not import matplotlib before it is needed)
+ANIMATION_TIMING = ("25 fps, 5x slower than real time (0.4 s of swing is 2 s of clip), at most 2 s of real "
+                    "time (10 s of clip)")
+
+
+def animate_arg(p, what: str) -> None:
+    """--animate FILE."""
+    p.add_argument("--animate", metavar="FILE",
+                   help=f"{what}; a GIF (FILE.gif) or, with ffmpeg on the PATH, an MP4 (FILE.mp4), written "
+                        f"atomically: {ANIMATION_TIMING}")
+
+
+def check_animation_path(path) -> Path | None:
+    """Before any work: ``path`` is a writable file name ending in .gif, or in .mp4 with ffmpeg on
+    the PATH. Returns it as a Path (None stays None)."""
+    if path is None:
+        return None
+    p = check_output_path("--animate", path)
+    ext = p.suffix.lstrip(".").lower()
+    if ext not in ANIMATION_FORMATS:
+        raise UsageError(f"--animate {path}: unknown animation format {ext or '(no extension)'!r}; use .gif, or .mp4 "
+                         f"with ffmpeg on the PATH")
+    if ext == "mp4" and shutil.which("ffmpeg") is None:
+        raise UsageError(f"--animate {path}: an MP4 needs ffmpeg, which is not on the PATH; install it or write a "
+                         f".gif")
+    import matplotlib
+
+    matplotlib.use("Agg")
+    return p
+
+
+def save_animation(anim, path) -> str:
+    """Write the animation ``anim`` (a bat_opt.plotting.animation.BattingAnimation) to ``path``,
+    GIF (Pillow) or MP4 (ffmpeg) by its extension, atomically: into a temporary file in the same
+    directory, renamed into place (a failure removes it and leaves the old file, or none).
+    Returns the line that says where it went."""
+    from matplotlib.animation import FFMpegWriter, PillowWriter
+
+    from bat_opt.plotting.animation import FPS, SLOWDOWN
+
+    path = Path(path)
+    ext = path.suffix.lstrip(".").lower()
+    # the writers take a path and tell the format from its extension: keep it on the temporary file
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp.{ext}", dir=path.resolve().parent)
+    os.close(fd)
+    try:
+        writer = PillowWriter(fps=FPS) if ext == "gif" else FFMpegWriter(fps=FPS)
+        anim.save(tmp, writer=writer)
+        with open(tmp, "rb") as f:
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        if isinstance(e, OSError):
+            raise UsageError(f"--animate {path}: cannot write ({e.strerror or e})") from None
+        if isinstance(e, subprocess.CalledProcessError):
+            raise UsageError(f"--animate {path}: ffmpeg failed (exit code {e.returncode})") from None
+        raise
+    n = len(anim.times)
+    return f"animation {path} ({n} frames at {FPS} fps, {n / FPS:.2f} s, {SLOWDOWN}x slower than real time)"

@@ -6,8 +6,9 @@ import json
 import sys
 from dataclasses import replace
 
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_plot_path,
-                                planner_arg, problem_arg, save, say, seed_arg)
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError, animate_arg, bounded_int,
+                                check_animation_path, check_plot_path, planner_arg, problem_arg, save,
+                                save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
 from bat_opt.sim.world import nominal_hit_point
 from bat_opt.planners import get_planner, planner_names
@@ -27,11 +28,17 @@ def add_arguments(p) -> None:
                    + ", ".join(n for n in planner_names() if n in ("discretised", "nlp")) + ", ...)")
     p.add_argument("--mode", default="both", choices=("plan-once", "replan", "both"),
                    help="plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
-    p.add_argument("--jobs", type=bounded_int("--jobs", 1, 64), default=1, metavar="J", help="worker processes")
+    scheduler_args(p)
     p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
     p.add_argument("--drop", type=float, default=0.0, metavar="P", help="probability that a camera frame is dropped")
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="target-error histograms per mode and one throw's flight")
+    animate_arg(p, "animate one throw (--throw; of the plan-once run with --mode both): the arm at rest, its "
+                   "commanded swing and the brake after the hit, the object's true flight (drag) in and out, "
+                   "the target, from the release to 0.1 s after the closest approach to the target")
+    p.add_argument("--throw", type=int, metavar="K",
+                   help="the throw --animate shows, 0-based, 0 <= K < --throws (only with --animate; default: "
+                        "the first throw with a plan, else 0)")
 
 
 def run(args) -> int:
@@ -45,6 +52,7 @@ def run(args) -> int:
         raise UsageError(f"--planner {args.planner}: the closed loop plans with one of "
                          f"{', '.join(closed_loop_planners)} (a planner that can spread its scan over camera frames)")
     check_plot_path(args.plot)
+    animation = _check_animate(args)
     problem = load_problem(args.problem) if args.problem else default_problem()
     if problem.task.hit_time is not None:
         problem = replace(problem, task=replace(problem.task, hit_time=None))  # the loop chooses
@@ -54,13 +62,15 @@ def run(args) -> int:
         print(f"bat-opt: nothing to simulate: {e}", file=sys.stderr)
         return EXIT_INFEASIBLE
     modes = ("plan-once", "replan") if args.mode == "both" else (args.mode,)
-    summaries, results = [], {}
+    summaries, results, settings_of = [], {}, {}
     for mode in modes:
         settings = (LoopSettings.noiseless if args.noiseless else LoopSettings)(mode=mode, planner=args.planner)
         if args.drop:
             settings = replace(settings, camera=replace(settings.camera, drop_probability=args.drop))
-        out, hand = simulate(problem, args.throws, args.seed, settings, jobs=args.jobs)
+        out, hand = simulate(problem, args.throws, args.seed, settings, workers=args.workers,
+                             scheduler=args.scheduler)
         results[mode] = out
+        settings_of[mode] = settings
         summaries.append(summarize(out, f"{args.planner}, {mode}"))
     key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape.kind)
     if args.json:
@@ -76,5 +86,30 @@ def run(args) -> int:
         from bat_opt.plotting import plot_simulation
 
         say(args, save(plot_simulation(problem, results, hand), args.plot))
+    if animation is not None:
+        _animate(args, problem, modes[0], results[modes[0]], hand, settings_of[modes[0]], animation)
     return EXIT_OK
+
+
+def _check_animate(args):
+    """Before any work: --animate's file, and --throw (only with --animate, in [0, --throws))."""
+    if args.throw is not None:
+        if args.animate is None:
+            raise UsageError(f"--throw {args.throw}: applies to --animate only")
+        if not 0 <= args.throw < args.throws:
+            raise UsageError(f"--throw {args.throw}: must be in [0, {args.throws - 1}] (0-based, one of the "
+                             f"--throws {args.throws} throws)")
+    return check_animation_path(args.animate)
+
+
+def _animate(args, problem, mode, outcomes, hand, settings, path) -> None:
+    """Animate throw --throw (default: the first with a plan, else 0) of the ``mode`` run."""
+    from bat_opt.plotting.animation import animate_throw
+
+    k = args.throw
+    if k is None:
+        k = next((o.index for o in outcomes if o.planned), 0)
+    o = outcomes[k]
+    anim = animate_throw(problem, o, hand[k], contact=settings.contact, mode=mode)
+    say(args, save_animation(anim, path) + f"; throw {k} ({mode}): {o.category}")
 

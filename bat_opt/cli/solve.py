@@ -5,8 +5,9 @@ from __future__ import annotations
 import json
 
 from bat_opt import solve
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_plot_path, fmt_vec, load,
-                                model_args, planner_arg, problem_arg, save, say)
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, animate_arg, apply_hit_time,
+                                check_animation_path, check_plot_path, fmt_vec, load, model_args, planner_arg,
+                                problem_arg, save, save_animation, say)
 from bat_opt.planners import get_planner
 from bat_opt.problem import POLICIES
 
@@ -24,6 +25,35 @@ def add_arguments(p) -> None:
     model_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="draw the batting configuration (Figs. 6b, 7)")
+    animate_arg(p, "animate the plan: the arm from rest through the swing, the hit and the follow-through "
+                   "(the ruckig commands, else the paper swing), the object's incoming and outgoing flight and "
+                   "the target, from t = 0 to 0.1 s after the closest approach to the target")
+
+
+# --- animations (shared with simulate) --------------------------------------------------------
+
+def _animate(args, problem, plan, path) -> None:
+    """Animate the plan: the arm follows its ruckig commands (else the paper generator's, when
+    the plan's swing does not fit Ruckig); say which, and where the file went."""
+    from bat_opt.plotting.animation import animate_plan
+    from bat_opt.trajectory.commands import build_commands
+
+    cmd, note = None, ""
+    if plan.ok:
+        cmd = build_commands(problem, plan, "ruckig")
+        if not cmd.made:
+            why = cmd.reason
+            cmd = build_commands(problem, plan, "paper")
+            if cmd.made:
+                note = f"the animation follows the paper swing: ruckig cannot make the plan's swing ({why})"
+            else:
+                note = (f"the arm stays at rest in the animation: neither ruckig ({why}) nor paper ({cmd.reason}) "
+                        f"can make the plan's swing")
+                cmd = None
+    line = save_animation(animate_plan(problem, plan, cmd), path)
+    say(args, line + (f"; {cmd.generator} swing" if cmd is not None else "; the arm stays at rest"))
+    if note:
+        say(args, f"note      {note}")
 
 
 def _human(problem, plan) -> str:
@@ -64,6 +94,7 @@ def run(args) -> int:
         raise UsageError(f"--policy {args.policy}: does not apply to --planner {args.planner}"
                          + (f", whose scan policy is {fixed}" if fixed else ", which does not scan hit times"))
     check_plot_path(args.plot)
+    animation = check_animation_path(args.animate)
     plan = solve(problem, args.planner)
     if args.json:
         print(json.dumps({"problem": problem.name, **plan.to_dict()}, indent=2))
@@ -73,4 +104,6 @@ def run(args) -> int:
         from bat_opt.plotting import plot_batting
 
         say(args, save(plot_batting(problem, plan), args.plot))
+    if animation is not None:
+        _animate(args, problem, plan, animation)
     return EXIT_OK if plan.ok else EXIT_INFEASIBLE

@@ -1,4 +1,5 @@
-"""The closed loop: target-error histograms per mode (Table II's categories, Sec. V) and one throw's flight."""
+"""The closed loop: target-error histograms per mode (Table II's categories, Sec. V) and one throw's flight,
+in and out."""
 
 from __future__ import annotations
 
@@ -11,9 +12,34 @@ from bat_opt.model.arm import bat_point
 from bat_opt.plotting.common import draw_arm
 
 
-def plot_simulation(problem, results: dict, throws) -> Figure:
+def true_hit(problem, outcome, throw, contact: str = "sweep"):
+    """The true hit of a planned throw, recomputed as :func:`bat_opt.sim.closed_loop.run_throw`
+    does: :func:`bat_opt.sim.world.bat_truth` with the object's true state at the commanded hit
+    (``throw``'s flight with drag at ``outcome.t_hit``) and the executed arm state, the loop's
+    ``contact`` model. Returns (BatOutcome, contact time [s] (absolute), the true post-impact
+    flight with drag in absolute time, or None when the bat missed); None for a throw without a
+    plan or an executed state."""
+    from bat_opt.model.drag import DragFlight
+    from bat_opt.sim.world import bat_truth
+
+    if not outcome.planned or not outcome.executed:
+        return None
+    truth = throw.flight()
+    state = np.array([float(v) for v in truth.at(outcome.t_hit)])
+    res = bat_truth(problem, state, *outcome.executed, drag=throw.drag, contact=contact)
+    if not res.touched:
+        return res, float(outcome.t_hit), None
+    t_c = float(outcome.t_hit) + float(res.contact_time)
+    after = DragFlight(tuple(res.state_after), problem.object.mass, throw.drag, problem.model.gravity, t0=t_c)
+    return res, t_c, after
+
+
+def plot_simulation(problem, results: dict, throws, contact: str = "sweep") -> Figure:
     """Closed-loop results: the target errors per mode (Table II's 0.1 and 0.3 m marked), and
-    one throw's estimated against true flight with the arm at the hit."""
+    one throw's (the first mode's first with a plan) estimated against true flight with the arm
+    at the hit, and the true flight after the hit (:func:`true_hit` with the loop's ``contact``
+    model) to its closest approach of the target -- or, when the bat missed, the flight on for
+    0.3 s (dashed)."""
     import math as _m
 
     from bat_opt.sim.closed_loop import CLOSE, SUCCESS
@@ -39,6 +65,17 @@ def plot_simulation(problem, results: dict, throws) -> Figure:
         truth = h.flight()
         x, y = truth.at(ts)[:2]
         ax2.plot(x, y, color="C0", label="true flight (drag)", gid="truth")
+        hit = true_hit(problem, pick, h, contact)
+        if hit is not None:
+            res, t_c, after = hit
+            if after is not None:
+                ta = t_c + np.linspace(0.0, res.closest_time if np.isfinite(res.closest_time) else 0.3, 200)
+                xa, ya = after.at(ta)[:2]
+                ax2.plot(xa, ya, color="C4", ls="-", lw=1.6, label="true flight after the hit", gid="truth_after")
+            else:
+                ta = pick.t_hit + np.linspace(0.0, 0.3, 100)
+                xa, ya = truth.at(ta)[:2]
+                ax2.plot(xa, ya, color="C0", ls="--", lw=1.2, label="flight on (the bat missed)", gid="truth_after")
         est = np.array([f.estimate[:2] for f in pick.frames])
         if len(est):
             ax2.plot(est[:, 0], est[:, 1], ".", ms=3, color="C1", label="filter estimate per frame", gid="estimate")
@@ -52,6 +89,8 @@ def plot_simulation(problem, results: dict, throws) -> Figure:
             draw_arm(ax2, problem.arm, *pick.executed[0], label="arm at the hit (executed)")
         ax2.plot(*problem.task.target, "x", color="C3", ms=10, mew=2, label="target")
         ax2.set_aspect("equal")
+        ax2.set_xlabel("x [m]")
+        ax2.set_ylabel("y [m]")
         ax2.set_title(f"throw {pick.index} ({mode}): planned at t = {pick.t_plan:.3f} s, hit at {pick.t_hit:.3f} s,"
                       f" {pick.category}", fontsize=9)
         ax2.legend(fontsize=8)

@@ -504,13 +504,12 @@ def throw_task(args):
 
 
 def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, workers: int = 1,
-             progress: bool = True, keep_frames: bool = False, scheduler: str = SCHEDULER_LOCAL, jobs=None):
+             progress: bool = True, keep_frames: bool = False, scheduler: str = SCHEDULER_LOCAL):
     """Run ``throws`` hand throws drawn around the problem's throw
     (:func:`bat_opt.sim.world.random_hand_throws`), reproducibly for ``seed`` whatever the number
     of ``workers`` (each throw has its own seed): one task per throw on ``scheduler``
     (:func:`bat_opt.parallel.run_tasks`). Returns (list of ThrowOutcome, list of HandThrow); the
     per-frame covariances are kept only with ``keep_frames``."""
-    workers = jobs if jobs is not None else workers   # TEMPORARY alias, removed with the CLI change
     rng = np.random.default_rng(seed)
     hand = world.random_hand_throws(rng, throws, around=problem)
     tasks = [(problem, h, settings, seed * 1_000_003 + i, i, keep_frames) for i, h in enumerate(hand)]
