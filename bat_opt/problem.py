@@ -350,7 +350,9 @@ def _coerce(key, kind, v):
     raise AssertionError(kind)
 
 
-def _build(cls, data: dict, table: str, schema: dict):
+def _values(data, table: str, schema: dict) -> dict:
+    """The validated values of one table: unknown keys, missing required keys, kinds and checks
+    are errors that name the key, the value and what is allowed."""
     if not isinstance(data, dict):
         raise ProblemError(f"{table} = {_fmt(data)}: must be a table")
     unknown = sorted(set(data) - set(schema))
@@ -366,7 +368,11 @@ def _build(cls, data: dict, table: str, schema: dict):
         if not check(v):
             raise ProblemError(f"{table}.{key} = {_fmt(data[key])}: {msg(v) if callable(msg) else msg}")
         out[key] = v
-    return cls(**out)
+    return out
+
+
+def _build(cls, data: dict, table: str, schema: dict):
+    return cls(**_values(data, table, schema))
 
 
 def _check_task(task: Task) -> Task:
@@ -378,21 +384,7 @@ def _check_task(task: Task) -> Task:
 
 def _object(data) -> ObjectSpec:
     """[object]: the shape named by ``shape``, built from its own keys (the registry's)."""
-    if not isinstance(data, dict):
-        raise ProblemError(f"object = {_fmt(data)}: must be a table")
-    unknown = sorted(set(data) - set(_OBJECT))
-    if unknown:
-        raise ProblemError(f"object.{unknown[0]}: unknown key; allowed keys are {', '.join(_OBJECT)}")
-    values = {}
-    for key, (kind, (check, msg), required) in _OBJECT.items():
-        if key not in data or data[key] is None:
-            if required:
-                raise ProblemError(f"object.{key}: missing; it has no default")
-            continue
-        v = _coerce(f"object.{key}", kind, data[key])
-        if not check(v):
-            raise ProblemError(f"object.{key} = {_fmt(data[key])}: {msg(v) if callable(msg) else msg}")
-        values[key] = v
+    values = _values(data, "object", _OBJECT)
     cls = SHAPES[values["shape"]]
     takes = ", ".join(f"object.{k}" for k in cls.keys)
     for key in cls.keys:

@@ -1,5 +1,7 @@
 """Shared fixtures and helpers of the test suite."""
 
+import contextlib
+import io
 from pathlib import Path
 
 import pytest
@@ -25,6 +27,18 @@ def run_cli(capsys, *argv):
         code = e.code
     out, err = capsys.readouterr()
     return code, out, err
+
+
+def run_quiet(*argv):
+    """``bat-opt ARGV`` in-process without capsys (for module-scoped fixtures): (code, stdout,
+    stderr); argparse's usage errors count as exit codes."""
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        try:
+            code = main([str(a) for a in argv])
+        except SystemExit as e:
+            code = e.code
+    return code, out.getvalue(), err.getvalue()
 
 
 def write(tmp_path, text, name="p.toml"):

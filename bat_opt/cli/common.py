@@ -177,12 +177,23 @@ def check_output_path(flag: str, path) -> Path | None:
     p = Path(path)
     if p.is_dir():
         raise UsageError(f"{flag} {path}: is a directory; give a file name inside it")
+    return check_parent(flag, p)
+
+
+def check_parent(flag: str, p: Path) -> Path:
+    """``p``'s directory exists and is writable (else a UsageError naming the flag); returns p."""
     parent = p.resolve().parent
     if not parent.is_dir():
-        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} does not exist")
+        raise UsageError(f"{flag} {p}: directory {str(p.parent)!r} does not exist")
     if not os.access(parent, os.W_OK):
-        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} is not writable")
+        raise UsageError(f"{flag} {p}: directory {str(p.parent)!r} is not writable")
     return p
+
+
+def hit_time_arg(p):
+    """--hit-time T."""
+    p.add_argument("--hit-time", type=float, metavar="T",
+                   help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
 
 
 def write_file(flag: str, path, content) -> None:

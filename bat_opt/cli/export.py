@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -12,8 +11,8 @@ from dataclasses import replace
 
 from bat_opt import solve
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_output_path,
-                                check_plot_path, fmt_vec, load, model_args, planner_arg, problem_arg, save, say,
-                                write_file)
+                                check_parent, check_plot_path, fmt_vec, hit_time_arg, load, model_args, planner_arg,
+                                problem_arg, save, say, write_file)
 from bat_opt.planners import get_planner
 from bat_opt.trajectory import GENERATORS
 from bat_opt.trajectory.commands import build_commands
@@ -30,8 +29,7 @@ def add_arguments(p) -> None:
     """The options of ``bat-opt export``."""
     problem_arg(p)
     planner_arg(p)
-    p.add_argument("--hit-time", type=float, metavar="T",
-                   help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
+    hit_time_arg(p)
     p.add_argument("--generator", default="ruckig", choices=tuple(GENERATORS),
                    help="swing generator: ruckig (jerk-limited; plans with --swing-model jerk-limited unless one is "
                         "chosen), paper (the profile of (27)), toppra (time-optimal under torque limits)")
@@ -112,12 +110,7 @@ def check_bag_path(flag: str, path) -> Path | None:
     if p.exists() or p.is_symlink():
         raise UsageError(f"{flag} {path}: exists already; a ROS 2 bag is written as a new directory (remove it or "
                          f"give another name)")
-    parent = p.resolve().parent
-    if not parent.is_dir():
-        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise UsageError(f"{flag} {path}: directory {str(p.parent)!r} is not writable")
-    return p
+    return check_parent(flag, p)
 
 
 def _write_bag(out, problem, plan, cmd) -> None:

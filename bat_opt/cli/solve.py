@@ -6,8 +6,8 @@ import json
 
 from bat_opt import solve
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, animate_arg, apply_hit_time,
-                                check_animation_path, check_plot_path, fmt_vec, load, model_args, planner_arg,
-                                problem_arg, save, save_animation, say)
+                                check_animation_path, check_plot_path, fmt_vec, hit_time_arg, load, model_args,
+                                planner_arg, problem_arg, save, save_animation, say)
 from bat_opt.planners import get_planner
 from bat_opt.problem import POLICIES
 
@@ -19,8 +19,7 @@ def add_arguments(p) -> None:
     """The options of ``bat-opt solve``."""
     problem_arg(p)
     planner_arg(p)
-    p.add_argument("--hit-time", type=float, metavar="T",
-                   help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
+    hit_time_arg(p)
     p.add_argument("--policy", choices=POLICIES, help="scan policy (default: [planner] policy, earliest)")
     model_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")

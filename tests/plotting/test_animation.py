@@ -5,8 +5,6 @@ Headless (the Agg backend); clips are drawn at a small dpi to keep the file fast
 
 from __future__ import annotations
 
-import contextlib
-import io
 import math
 import shutil
 
@@ -15,7 +13,6 @@ import pytest
 from PIL import Image
 
 from bat_opt import default_problem, solve
-from bat_opt.cli import main
 from bat_opt.plotting import animation
 from bat_opt.trajectory.commands import build_commands
 
@@ -23,6 +20,8 @@ from bat_opt.trajectory.commands import build_commands
 DOC_FPS, DOC_SLOWDOWN, DOC_TAIL = 25, 5, 0.1
 SMALL_DPI = 30
 ORANGE = np.array([255, 127, 14])     # tab:orange, the bat
+
+from conftest import run_quiet
 
 
 @pytest.fixture(scope="module")
@@ -35,15 +34,7 @@ def default():
     return P, plan, cmd
 
 
-def cli(*argv):
-    """bat-opt ARGV in-process: (exit code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as e:
-            code = e.code
-    return code, out.getvalue(), err.getvalue()
+cli = run_quiet
 
 
 @pytest.fixture(scope="module")

@@ -2,21 +2,17 @@
 rosbags' own AnyReader (not bat_opt's reader) and compared with the CSV, JSON and NPZ exports of
 the same plan, sample by sample; and the bag's directory written all or nothing."""
 
-import contextlib
-import io
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
 from rosbags.highlevel import AnyReader
 
-from bat_opt.cli import main
 from bat_opt.trajectory import rosbag
 from bat_opt.trajectory.export import FORMATS, read
 from bat_opt.trajectory.wam import JOINT_NAMES
 
-from conftest import EXAMPLES, run_cli
+from conftest import EXAMPLES, run_cli, run_quiet
 
 NS = 1_000_000_000
 
@@ -31,15 +27,7 @@ CASES = {
 }
 
 
-def _cli(*argv):
-    """``bat-opt ARGV`` in-process (the module fixture cannot use capsys): (code, stdout, stderr)."""
-    out, err = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
-        try:
-            code = main([str(a) for a in argv])
-        except SystemExit as e:
-            code = e.code
-    return code, out.getvalue(), err.getvalue()
+_cli = run_quiet
 
 
 @pytest.fixture(scope="module", params=list(CASES))
