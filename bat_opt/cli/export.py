@@ -15,11 +15,9 @@ from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_
                                 problem_arg, save, say, write_file)
 from bat_opt.planners import get_planner
 from bat_opt.trajectory import GENERATORS
+from bat_opt.trajectory.base import FOLLOWS
 from bat_opt.trajectory.commands import build_commands
 from bat_opt.trajectory.export import DIRECTORY_FORMATS, FORMATS, render
-
-#: the swing model of (29) a generator can follow, where it follows only one
-SWING_MODEL_OF = {"ruckig": "jerk-limited"}
 
 NAME = "export"
 HELP = "turn a plan into WAM joint commands (rest, swing, hit, follow-through)"
@@ -66,7 +64,7 @@ def run(args) -> int:
     check_plot_path(args.plot)
     # a generator that follows only one swing model (Ruckig: the jerk-limited (29)) gets plans made
     # for it, unless the user chose the model explicitly (on the command line or in the file)
-    needed = SWING_MODEL_OF.get(args.generator)
+    needed = FOLLOWS.get(args.generator)
     chosen = args.swing_model or ("model.swing" in problem.given and problem.model.swing)
     note = ""
     if needed and not chosen and problem.model.swing != needed:

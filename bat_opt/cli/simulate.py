@@ -10,6 +10,7 @@ from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError
                                 check_animation_path, check_plot_path, planner_arg, problem_arg, save,
                                 save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
+from bat_opt.sim.closed_loop import MODES
 from bat_opt.sim.world import nominal_hit_point
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import default_problem, load_problem
@@ -24,9 +25,9 @@ def add_arguments(p) -> None:
     p.add_argument("--throws", type=bounded_int("--throws", 1, MAX_THROWS), default=100, metavar="N",
                    help=f"hand throws around the problem's throw (N <= {MAX_THROWS})")
     seed_arg(p)
-    planner_arg(p, "planner of each frame: one that can spread its scan over camera frames ("
-                   + ", ".join(n for n in planner_names() if n in ("discretised", "nlp")) + ", ...)")
-    p.add_argument("--mode", default="both", choices=("plan-once", "replan", "both"),
+    planner_arg(p, "planner of each frame, one whose scan can be spread over camera frames (of "
+                   + ", ".join(planner_names()) + ")")
+    p.add_argument("--mode", default="both", choices=(*MODES, "both"),
                    help="plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
     scheduler_args(p)
     p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")

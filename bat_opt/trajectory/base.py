@@ -83,13 +83,19 @@ Generator = Callable[..., SwingResult]
 
 #: name -> generator, in registration order
 GENERATORS: dict[str, Generator] = {}
+#: name -> the swing model of (29) a generator can follow, for those that follow only one
+FOLLOWS: dict[str, str] = {}
 
 
-def register_generator(name: str):
-    """Decorator: offer ``fn(problem, plan, limits) -> SwingResult`` under ``name``."""
+def register_generator(name: str, follows: str | None = None):
+    """Decorator: offer ``fn(problem, plan, limits) -> SwingResult`` under ``name``; ``follows``
+    names the one swing model of (29) (bat_opt.problem.SWING_MODELS) whose plans it can make a
+    swing for, if it cannot follow every one."""
     def deco(fn):
         if name in GENERATORS:
             raise ValueError(f"swing generator {name!r} is already registered")
         GENERATORS[name] = fn
+        if follows is not None:
+            FOLLOWS[name] = follows
         return fn
     return deco

@@ -77,7 +77,8 @@ def ruckig_calculate(inp):
     return traj, ""
 
 
-@register_generator("ruckig")
+# the time-optimal jerk-limited swing needs the jerk ramps in (29)
+@register_generator("ruckig", follows="jerk-limited")
 def ruckig_swing(problem, plan: Plan, limits: Limits) -> SwingResult:
     """From rest at the initial pose to (theta, theta_dot, zero acceleration), jerk-limited,
     arriving exactly at the hit time (see the module docstring)."""
