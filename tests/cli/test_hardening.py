@@ -188,3 +188,16 @@ def test_a_simulation_without_any_plan_prints_none_not_nan(run, tmp_path):
     code, out, err = run("simulate", problem_file(tmp_path, slow), "--throws", "2", "--mode", "plan-once")
     assert code == 0, err
     assert "nan" not in out.lower() and "0 of 2 throws planned" in out and "median target error none" in out
+
+
+def test_a_polygon_with_too_many_vertices_is_refused(run, tmp_path):
+    """101 vertices x 1000 normals would put 1e5 contacts in one hit time: beyond the memory
+    bound of the candidates, so the schema refuses it (and says the limit)."""
+    import math
+
+    n = 101
+    verts = [[0.05 * math.cos(2 * math.pi * k / n), 0.05 * math.sin(2 * math.pi * k / n)] for k in range(n)]
+    text = DEFAULT.replace('shape = "ellipse"', 'shape = "polygon"').replace("semi_axes = [0.075, 0.05]",
+                                                                          f"vertices = {verts}")
+    code, _, err = run("solve", problem_file(tmp_path, text))
+    assert code == 2 and "has 101 vertices; at most 100" in err

@@ -16,11 +16,18 @@ from bat_opt.model.constants import CONVEXITY_TOL
 from bat_opt.model.shapes.base import ShapeError, register
 
 
+#: vertices of a polygon, at most (with up to 1000 normals each, a hit time's contacts stay
+#: within the candidates' memory bound)
+MAX_VERTICES = 100
+
+
 def polygon_problem(vertices) -> str | None:
     """Why ``vertices`` is not a convex counter-clockwise polygon, or None if it is."""
     v = np.asarray(vertices, dtype=float)
     if v.ndim != 2 or v.shape[1] != 2 or len(v) < 3:
         return "must be a list of at least 3 [x, y] pairs"
+    if len(v) > MAX_VERTICES:
+        return f"has {len(v)} vertices; at most {MAX_VERTICES}"
     e = np.roll(v, -1, axis=0) - v
     if np.any(np.hypot(*e.T) == 0):
         return "has repeated consecutive vertices"
