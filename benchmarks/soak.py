@@ -19,7 +19,6 @@ from __future__ import annotations
 import argparse
 import json
 import math
-import multiprocessing as mp
 import sys
 import time
 
@@ -27,6 +26,7 @@ from bat_opt import solve
 from bat_opt.analysis.compare import ENERGY_TIE
 from bat_opt.analysis.random_problems import random_problems
 from bat_opt.model.constants import TARGET_TOL
+from bat_opt.parallel import run_tasks
 from bat_opt.planners import planner_names
 from bat_opt.verify import _tolerance, check_plan
 
@@ -62,16 +62,12 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--problems", type=int, default=10_000)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--jobs", type=int, default=2)
+    ap.add_argument("--jobs", type=int, default=2, help="worker processes (a local Dask cluster; 1: in-process)")
     args = ap.parse_args()
     t0 = time.perf_counter()
     problems = random_problems(args.problems, args.seed)
     tasks = [(args.seed, k, P) for k, P in enumerate(problems)]
-    if args.jobs > 1:
-        with mp.get_context("fork").Pool(args.jobs) as pool:
-            results = dict(pool.imap_unordered(_one, tasks, chunksize=20))
-    else:
-        results = dict(map(_one, tasks))
+    results = dict(run_tasks(_one, tasks, workers=args.jobs, desc="soak"))
     names = planner_names()
     bad = 0
     print(f"{args.problems} random problems (seed {args.seed}), {len(names)} planners, "
