@@ -38,7 +38,14 @@ class UsageError(Exception):
 
 
 class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
-    """--help shows each option's default (argparse's "(default: ...)" where one is set)."""
+    """--help shows each option's default: "(default: ...)" where one is set and the help line
+    does not say it already (None means "from the problem file", which the help line says)."""
+
+    def _get_help_string(self, action):
+        text = action.help or ""
+        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
+            return text
+        return super()._get_help_string(action)
 
 
 class Parser(argparse.ArgumentParser):
