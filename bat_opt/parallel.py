@@ -18,6 +18,12 @@ from typing import Callable, Sequence
 from tqdm import tqdm
 
 SCHEDULER_LOCAL = "local"
+#: how long a connection to a scheduler address may take [s]
+CONNECT_TIMEOUT = 10.0
+
+
+class SchedulerError(RuntimeError):
+    """The scheduler could not be reached or started; the message says which and why."""
 #: the largest local cluster
 MAX_WORKERS = 64
 
@@ -65,7 +71,12 @@ def run_tasks(fn: Callable, tasks: Sequence, scheduler: str = SCHEDULER_LOCAL, w
         if scheduler == SCHEDULER_LOCAL:
             cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                                    dashboard_address=None, silence_logs=logging.ERROR)
-        client = Client(cluster if cluster is not None else scheduler)
+        try:
+            client = Client(cluster if cluster is not None else scheduler, timeout=CONNECT_TIMEOUT)
+        except (OSError, TimeoutError) as e:
+            if cluster is not None:
+                cluster.close()
+            raise SchedulerError(f"{scheduler}: cannot connect ({e})") from None
         try:
             futures = client.map(fn, list(tasks), pure=False)
             index = {f.key: i for i, f in enumerate(futures)}

@@ -75,6 +75,8 @@ def parse_param(spec: str) -> Param:
         if not (math.isfinite(lo) and math.isfinite(hi) and 1 <= count <= MAX_VALUES):
             raise SweepError(f"--param {spec}: START and STOP must be finite and COUNT in [1, {MAX_VALUES}]")
         out = tuple(float(v) for v in np.linspace(lo, hi, count))
+        if all(float(x).is_integer() for x in (lo, hi)) and (count == 1 or ((hi - lo) / (count - 1)).is_integer()):
+            out = tuple(int(round(v)) for v in out)   # whole steps between whole ends: integers (samples, ...)
     else:
         parts = values.split(";") if values.startswith("[") else values.split(",")
         out = tuple(_value(v.strip(), spec) for v in parts)
@@ -83,9 +85,16 @@ def parse_param(spec: str) -> Param:
     return Param(table.strip(), key.strip(), out)
 
 
+#: keys a sweep cannot set: the closed loop chooses the hit time itself
+NOT_SWEPT = {"task.hit_time": "the closed loop chooses the hit time itself (Algorithm 1)"}
+
+
 def combinations(params) -> list[dict]:
     """Every combination of the parameters' values, as {name: value}, the last parameter fastest."""
     names = [p.name for p in params]
+    for n in names:
+        if n in NOT_SWEPT:
+            raise SweepError(f"--param {n}: cannot be swept: {NOT_SWEPT[n]}")
     if len(set(names)) != len(names):
         raise SweepError(f"--param: {sorted(n for n in names if names.count(n) > 1)[0]} is swept twice")
     combos = [dict(zip(names, vs)) for vs in itertools.product(*(p.values for p in params))]
@@ -124,15 +133,15 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
 
 def run(data: dict, params, throws: int, seed: int, settings: LoopSettings, scheduler: str = SCHEDULER_LOCAL,
         workers: int = 1, progress: bool = True, name: str = "") -> list[dict]:
-    """Simulate ``throws`` throws (the same for every combination: drawn around the first
-    combination's problem with ``seed``) for every combination; one row per combination with
-    its values, the Table II summary and the success rate of planned throws with its 95 %
-    interval. All throws of all combinations are tasks on the same scheduler."""
+    """Simulate ``throws`` throws for every combination, drawn with ``seed`` around each
+    combination's own problem (so the same throws wherever the swept keys do not change the
+    throw, its object or the arm's reach; a swept ``throw.*`` key moves them); one row per
+    combination with its values, the Table II summary and the success rate of planned throws
+    with its 95 % interval. All throws of all combinations are tasks on the same scheduler."""
     combos = combinations(params)
-    problems = [problem_for(data, c, name) for c in combos]
-    problems = [p.with_task(hit_time=None) for p in problems]
-    hand = random_hand_throws(np.random.default_rng(seed), throws, around=problems[0])
-    tasks = [(P, h, settings, seed * 1_000_003 + i, i, False) for P in problems for i, h in enumerate(hand)]
+    problems = [problem_for(data, c, name).with_task(hit_time=None) for c in combos]
+    tasks = [(P, h, settings, seed * 1_000_003 + i, i, False) for P in problems
+             for i, h in enumerate(random_hand_throws(np.random.default_rng(seed), throws, around=P))]
     outcomes = run_tasks(throw_task, tasks, scheduler=scheduler, workers=workers, progress=progress, desc="sweep")
     rows = []
     for j, combo in enumerate(combos):

@@ -15,6 +15,7 @@ import numpy as np
 from bat_opt import __version__
 from bat_opt.cli import compare, export, poses, simulate, solve, sweep
 from bat_opt.cli.common import EXIT_OK, EXIT_USAGE, Parser, UsageError
+from bat_opt.parallel import SchedulerError
 from bat_opt.planners import PlannerError
 from bat_opt.problem import ProblemError
 
@@ -46,6 +47,9 @@ def main(argv=None) -> int:
         return code
     except (ProblemError, PlannerError, UsageError) as e:
         print(f"bat-opt: error: {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except SchedulerError as e:
+        print(f"bat-opt: error: --scheduler {e}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # output piped into `head`: not an error of ours
         _silence_stdout()

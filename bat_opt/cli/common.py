@@ -43,7 +43,8 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
 
     def _get_help_string(self, action):
         text = action.help or ""
-        if action.default in (None, False, argparse.SUPPRESS) or "default" in text:
+        if action.default is None or action.default is False or action.default is argparse.SUPPRESS \
+                or "default" in text:
             return text
         return super()._get_help_string(action)
 
@@ -92,6 +93,13 @@ def scheduler_args(p):
                         "tcp://HOST:PORT of an existing Dask scheduler")
     p.add_argument("--workers", type=bounded_int("--workers", 1, MAX_WORKERS), default=1, metavar="N",
                    help="worker processes of the local cluster; 1 runs in this process with no cluster")
+
+
+def check_workers(args) -> None:
+    """--workers sizes the local cluster only: with a scheduler address it cannot apply."""
+    if args.scheduler != SCHEDULER_LOCAL and args.workers != 1:
+        raise UsageError(f"--workers {args.workers}: applies to --scheduler local only (the cluster at "
+                         f"{args.scheduler} has its own workers)")
 
 
 def seed_arg(p):
@@ -203,10 +211,22 @@ def hit_time_arg(p):
                    help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
 
 
+def _file_mode(path: Path) -> int:
+    """The permissions a written file gets: the old file's, else what the umask allows (a
+    temporary file is created private, 0600)."""
+    try:
+        return path.stat().st_mode & 0o7777
+    except OSError:
+        umask = os.umask(0)
+        os.umask(umask)
+        return 0o666 & ~umask
+
+
 def write_file(flag: str, path, content) -> None:
     """Write ``content`` (str or bytes, or a callable that writes to an open binary file) to
-    ``path`` atomically: into a temporary file in the same directory, renamed into place. A
-    failed write (a full disk) leaves the old file, or none, and raises a one-line UsageError."""
+    ``path`` atomically: into a temporary file in the same directory, renamed into place with the
+    old file's permissions (or the umask's). A failed write (a full disk) leaves the old file, or
+    none, and raises a one-line UsageError; no temporary file is left, whatever the failure."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.resolve().parent)
     try:
@@ -217,11 +237,14 @@ def write_file(flag: str, path, content) -> None:
                 f.write(content.encode("utf-8") if isinstance(content, str) else content)
             f.flush()
             os.fsync(f.fileno())
+        os.chmod(tmp, _file_mode(path))
         os.replace(tmp, path)
-    except OSError as e:
+    except BaseException as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
-        raise UsageError(f"{flag} {path}: cannot write ({e.strerror or e})") from None
+        if isinstance(e, OSError):
+            raise UsageError(f"{flag} {path}: cannot write ({e.strerror or e})") from None
+        raise
 
 
 def check_plot_path(path):
@@ -323,6 +346,7 @@ def save_animation(anim, path) -> str:
         anim.save(tmp, writer=writer)
         with open(tmp, "rb") as f:
             os.fsync(f.fileno())
+        os.chmod(tmp, _file_mode(path))
         os.replace(tmp, path)
     except BaseException as e:
         with contextlib.suppress(OSError):

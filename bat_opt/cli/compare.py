@@ -8,8 +8,8 @@ import json
 
 import numpy as np
 
-from bat_opt.cli.common import (EXIT_OK, MAX_RANDOM, UsageError, bounded_int, check_output_path, check_plot_path, save,
-                                say, scheduler_args, seed_arg, write_file)
+from bat_opt.cli.common import (EXIT_OK, MAX_RANDOM, UsageError, bounded_int, check_output_path, check_plot_path,
+                                check_workers, save, say, scheduler_args, seed_arg, write_file)
 from bat_opt.planners import get_planner, make_options, planner_names
 from bat_opt.problem import load_problem
 
@@ -49,6 +49,7 @@ def run(args) -> int:
             make_options(p, starts=args.starts)
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
+    check_workers(args)
     csv_path = check_output_path("--csv", args.csv)
     check_plot_path(args.plot)
     problems = [load_problem(p) for p in args.problems] + random_problems(args.random, args.seed)

@@ -7,8 +7,8 @@ import sys
 from dataclasses import replace
 
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError, animate_arg, bounded_int,
-                                check_animation_path, check_plot_path, planner_arg, problem_arg, save,
-                                save_animation, say, scheduler_args, seed_arg)
+                                check_animation_path, check_plot_path, check_workers, planner_arg, problem_arg,
+                                save, save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
 from bat_opt.sim.closed_loop import MODES
 from bat_opt.sim.world import nominal_hit_point
@@ -25,8 +25,8 @@ def add_arguments(p) -> None:
     p.add_argument("--throws", type=bounded_int("--throws", 1, MAX_THROWS), default=100, metavar="N",
                    help=f"hand throws around the problem's throw (N <= {MAX_THROWS})")
     seed_arg(p)
-    planner_arg(p, "planner of each frame, one whose scan can be spread over camera frames (of "
-                   + ", ".join(planner_names()) + ")")
+    planner_arg(p, "planner of each frame, one whose scan can be spread over camera frames (the others are "
+                   "refused, with the list of those that can)")
     p.add_argument("--mode", default="both", choices=(*MODES, "both"),
                    help="plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
     scheduler_args(p)
@@ -44,10 +44,11 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     """Run the closed loop on hand throws and print Table II per mode."""
-    from bat_opt.sim.closed_loop import LoopSettings, format_summary, simulate, summarize
+    from bat_opt.sim.closed_loop import LoopSettings, format_summary, simulate_settings, summarize
 
     if not 0.0 <= args.drop < 1.0:
         raise UsageError(f"--drop {args.drop}: must be in [0, 1)")
+    check_workers(args)
     closed_loop_planners = [n for n in planner_names() if get_planner(n).incremental_scan]
     if args.planner not in closed_loop_planners:
         raise UsageError(f"--planner {args.planner}: the closed loop plans with one of "
@@ -63,16 +64,17 @@ def run(args) -> int:
         print(f"bat-opt: nothing to simulate: {e}", file=sys.stderr)
         return EXIT_INFEASIBLE
     modes = ("plan-once", "replan") if args.mode == "both" else (args.mode,)
-    summaries, results, settings_of = [], {}, {}
+    settings_of = {}
     for mode in modes:
         settings = (LoopSettings.noiseless if args.noiseless else LoopSettings)(mode=mode, planner=args.planner)
         if args.drop:
             settings = replace(settings, camera=replace(settings.camera, drop_probability=args.drop))
-        out, hand = simulate(problem, args.throws, args.seed, settings, workers=args.workers,
-                             scheduler=args.scheduler)
-        results[mode] = out
         settings_of[mode] = settings
-        summaries.append(summarize(out, f"{args.planner}, {mode}"))
+    # every mode's throws are tasks of one run: one cluster, its workers' solvers built once
+    outs, hand = simulate_settings(problem, args.throws, args.seed, list(settings_of.values()), workers=args.workers,
+                                   scheduler=args.scheduler)
+    results = dict(zip(modes, outs))
+    summaries = [summarize(results[mode], f"{args.planner}, {mode}") for mode in modes]
     key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape.kind)
     if args.json:
         from bat_opt.sim.closed_loop import PAPER_TABLE_II

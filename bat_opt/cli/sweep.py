@@ -10,7 +10,8 @@ from pathlib import Path
 
 from bat_opt.analysis import sweep
 from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_output_path, check_plot_path,
-                                planner_arg, problem_arg, save, say, scheduler_args, seed_arg, write_file)
+                                check_workers, planner_arg, problem_arg, save, say, scheduler_args, seed_arg,
+                                write_file)
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import DEFAULT_NAME, problem_data
@@ -41,6 +42,7 @@ def run(args) -> int:
     """Simulate every combination and print (or write) its success rate with its interval."""
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
+    check_workers(args)
     if not get_planner(args.planner).incremental_scan:
         closed = [n for n in planner_names() if get_planner(n).incremental_scan]
         raise UsageError(f"--planner {args.planner}: the closed loop plans with one of {', '.join(closed)}")

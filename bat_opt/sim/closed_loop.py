@@ -510,11 +510,21 @@ def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, w
     of ``workers`` (each throw has its own seed): one task per throw on ``scheduler``
     (:func:`bat_opt.parallel.run_tasks`). Returns (list of ThrowOutcome, list of HandThrow); the
     per-frame covariances are kept only with ``keep_frames``."""
+    outs, hand = simulate_settings(problem, throws, seed, [settings], workers, progress, keep_frames, scheduler)
+    return outs[0], hand
+
+
+def simulate_settings(problem: Problem, throws: int, seed: int, settings_list, workers: int = 1,
+                      progress: bool = True, keep_frames: bool = False, scheduler: str = SCHEDULER_LOCAL):
+    """:func:`simulate` for several settings (the modes) on the same throws, all of them tasks of
+    one run (one cluster, its workers' caches shared). Returns (one outcome list per settings,
+    the throws)."""
     rng = np.random.default_rng(seed)
     hand = world.random_hand_throws(rng, throws, around=problem)
-    tasks = [(problem, h, settings, seed * 1_000_003 + i, i, keep_frames) for i, h in enumerate(hand)]
-    out = run_tasks(throw_task, tasks, scheduler=scheduler, workers=workers, progress=progress, desc=settings.mode)
-    return out, hand
+    tasks = [(problem, h, S, seed * 1_000_003 + i, i, keep_frames) for S in settings_list for i, h in enumerate(hand)]
+    out = run_tasks(throw_task, tasks, scheduler=scheduler, workers=workers, progress=progress,
+                    desc=", ".join(S.mode for S in settings_list))
+    return [out[j * throws:(j + 1) * throws] for j in range(len(settings_list))], hand
 
 
 class _Shifted:

@@ -52,12 +52,22 @@ def test_wilson_interval_against_its_closed_form_by_another_route():
 
 
 def test_the_sweep_command_prints_writes_and_plots(capsys, tmp_path):
-    argv = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--param", "task.restitution=0.3,0.9", "--throws", "3",
-            "--seed", "1", "--csv", tmp_path / "s.csv", "--plot", tmp_path / "s.png"]
+    """A crawling arm (Omega 0.01 rad/s) plans nothing, the Table I arm plans most throws: the two
+    rows must differ, so a sweep that does not set the key it names is caught."""
+    argv = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--param", "arm.omega=[0.01,0.01];[0.85,5.0]",
+            "--throws", "3", "--seed", "1", "--csv", tmp_path / "s.csv", "--plot", tmp_path / "s.png"]
     code, out, err = run_cli(capsys, *argv)
     assert code == 0, err
     lines = (tmp_path / "s.csv").read_text().splitlines()
-    assert lines[0] == "task.restitution,throws,planned,success,success_rate,ci95_low,ci95_high"
-    assert [line.split(",")[0] for line in lines[1:]] == ["0.3", "0.9"]
-    assert "task.restitution=0.3" in out and "task.restitution=0.9" in out
+    assert lines[0] == "arm.omega,throws,planned,success,success_rate,ci95_low,ci95_high"
+    planned = [int(line.split(",")[-5]) for line in lines[1:]]
+    assert len(planned) == 2 and planned[0] == 0 and planned[1] >= 2
+    assert "arm.omega=[0.01, 0.01]" in out and "none planned" in out
     assert (tmp_path / "s.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_integer_ranges_and_the_hit_time_key():
+    assert parse_param("planner.samples=100:400:4").values == (100, 200, 300, 400)
+    assert parse_param("task.restitution=0:1:3").values == (0, 0.5, 1.0)
+    with pytest.raises(SweepError, match="the closed loop chooses the hit time itself"):
+        combinations([parse_param("task.hit_time=0.3,0.5")])

@@ -202,3 +202,31 @@ def test_a_polygon_with_too_many_vertices_is_refused(run, tmp_path):
                                                                           f"vertices = {verts}")
     code, _, err = run("solve", problem_file(tmp_path, text))
     assert code == 2 and "has 101 vertices; at most 100" in err
+
+
+def test_written_files_get_the_umask_permissions_not_the_temporary_files(run, tmp_path):
+    """The atomic write goes through a private (0600) temporary file: the result must not stay
+    private."""
+    import os
+
+    umask = os.umask(0o022)
+    try:
+        code, _, err = run("solve", "--plot", tmp_path / "p.png")
+    finally:
+        os.umask(umask)
+    assert code == 0, err
+    assert (tmp_path / "p.png").stat().st_mode & 0o777 == 0o644
+
+
+def test_workers_with_a_scheduler_address_cannot_apply(run):
+    code, _, err = run("compare", "--random", "1", "--scheduler", "tcp://127.0.0.1:9", "--workers", "3")
+    assert code == 2 and "--workers 3: applies to --scheduler local only" in err
+
+
+def test_an_unreachable_scheduler_is_one_line_naming_it(run, monkeypatch):
+    from bat_opt import parallel
+
+    monkeypatch.setattr(parallel, "CONNECT_TIMEOUT", 1.0)
+    code, _, err = run("compare", "--random", "1", "--scheduler", "tcp://127.0.0.1:9")
+    assert code == 2 and err.startswith("bat-opt: error: --scheduler tcp://127.0.0.1:9: cannot connect")
+    assert len(err.strip().splitlines()) == 1 and "standard output" not in err
