@@ -222,20 +222,17 @@ def _file_mode(path: Path) -> int:
         return 0o666 & ~umask
 
 
-def write_file(flag: str, path, content) -> None:
-    """Write ``content`` (str or bytes, or a callable that writes to an open binary file) to
-    ``path`` atomically: into a temporary file in the same directory, renamed into place with the
-    old file's permissions (or the umask's). A failed write (a full disk) leaves the old file, or
-    none, and raises a one-line UsageError; no temporary file is left, whatever the failure."""
+@contextlib.contextmanager
+def atomic_path(flag: str, path, suffix: str = ".tmp"):
+    """A temporary path in ``path``'s directory to write to; on success it is synced and renamed
+    onto ``path`` with the old file's permissions (or the umask's), on any failure removed (the
+    old file, or none, stays). An OSError becomes a one-line UsageError naming ``flag``."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.resolve().parent)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.resolve().parent)
+    os.close(fd)
     try:
-        with os.fdopen(fd, "wb") as f:
-            if callable(content):
-                content(f)
-            else:
-                f.write(content.encode("utf-8") if isinstance(content, str) else content)
-            f.flush()
+        yield tmp
+        with open(tmp, "rb") as f:
             os.fsync(f.fileno())
         os.chmod(tmp, _file_mode(path))
         os.replace(tmp, path)
@@ -245,6 +242,17 @@ def write_file(flag: str, path, content) -> None:
         if isinstance(e, OSError):
             raise UsageError(f"{flag} {path}: cannot write ({e.strerror or e})") from None
         raise
+
+
+def write_file(flag: str, path, content) -> None:
+    """Write ``content`` (str or bytes, or a callable that writes to an open binary file) to
+    ``path`` atomically (:func:`atomic_path`): a failed write (a full disk) leaves the old file, or
+    none, raises a one-line UsageError and leaves no temporary file."""
+    with atomic_path(flag, path) as tmp, open(tmp, "wb") as f:
+        if callable(content):
+            content(f)
+        else:
+            f.write(content.encode("utf-8") if isinstance(content, str) else content)
 
 
 def check_plot_path(path):
@@ -339,22 +347,10 @@ def save_animation(anim, path) -> str:
     path = Path(path)
     ext = path.suffix.lstrip(".").lower()
     # the writers take a path and tell the format from its extension: keep it on the temporary file
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=f".tmp.{ext}", dir=path.resolve().parent)
-    os.close(fd)
     try:
-        writer = PillowWriter(fps=FPS) if ext == "gif" else FFMpegWriter(fps=FPS)
-        anim.save(tmp, writer=writer)
-        with open(tmp, "rb") as f:
-            os.fsync(f.fileno())
-        os.chmod(tmp, _file_mode(path))
-        os.replace(tmp, path)
-    except BaseException as e:
-        with contextlib.suppress(OSError):
-            os.unlink(tmp)
-        if isinstance(e, OSError):
-            raise UsageError(f"--animate {path}: cannot write ({e.strerror or e})") from None
-        if isinstance(e, subprocess.CalledProcessError):
-            raise UsageError(f"--animate {path}: ffmpeg failed (exit code {e.returncode})") from None
-        raise
+        with atomic_path("--animate", path, suffix=f".tmp.{ext}") as tmp:
+            anim.save(tmp, writer=PillowWriter(fps=FPS) if ext == "gif" else FFMpegWriter(fps=FPS))
+    except subprocess.CalledProcessError as e:
+        raise UsageError(f"--animate {path}: ffmpeg failed (exit code {e.returncode})") from None
     n = len(anim.times)
     return f"animation {path} ({n} frames at {FPS} fps, {n / FPS:.2f} s, {SLOWDOWN}x slower than real time)"
