@@ -10,8 +10,7 @@ from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError
                                 check_animation_path, check_plot_path, check_workers, planner_arg, problem_arg,
                                 save, save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
-from bat_opt.sim.closed_loop import MODES
-from bat_opt.sim.world import nominal_hit_point
+from bat_opt.sim import MODES
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import default_problem, load_problem
 
@@ -58,6 +57,8 @@ def run(args) -> int:
     problem = load_problem(args.problem) if args.problem else default_problem()
     if problem.task.hit_time is not None:
         problem = replace(problem, task=replace(problem.task, hit_time=None))  # the loop chooses
+    from bat_opt.sim.world import nominal_hit_point
+
     try:
         nominal_hit_point(problem)
     except ValueError as e:   # the throw never comes within reach: no hit region to throw at

@@ -8,14 +8,13 @@ import json
 import math
 from pathlib import Path
 
-from bat_opt.analysis import sweep
 from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_output_path, check_plot_path,
                                 check_workers, planner_arg, problem_arg, save, say, scheduler_args, seed_arg,
                                 write_file)
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import DEFAULT_NAME, problem_data
-from bat_opt.sim.closed_loop import MODES, LoopSettings
+from bat_opt.sim import MODES
 
 NAME = "sweep"
 HELP = "a parameter study: the closed loop's success rate over a grid of problem settings"
@@ -40,6 +39,9 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     """Simulate every combination and print (or write) its success rate with its interval."""
+    from bat_opt.analysis import sweep
+    from bat_opt.sim.closed_loop import LoopSettings
+
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
     check_workers(args)

@@ -28,7 +28,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
-from bat_opt.sim import world
+from bat_opt.sim import MODES, world
 from bat_opt.trajectory.base import Limits
 from bat_opt.trajectory.ruckig_swing import ruckig_retarget, ruckig_swing
 from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
@@ -39,7 +39,6 @@ from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
 from bat_opt.planners import PlannerError, get_planner, make_options
 from bat_opt.problem import Problem
 
-MODES = ("plan-once", "replan")
 #: RK4 step of the post-impact prediction [s]: RK4's h^4 error is ~1e-8 m over a 0.5 s flight
 #: at 10 ms (1e-10 m at 1/300 s), far below the 0.5 mm accepted miss
 MISS_STEP = 0.01
