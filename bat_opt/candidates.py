@@ -185,6 +185,8 @@ def time_chunks(problem: Problem, times, most: int | None = None) -> list:
     :data:`MAX_CHUNK_CONTACTS` contact samples, so that :func:`evaluate`'s memory is bounded. The
     candidates do not depend on the chunking: each hit time is evaluated on its own."""
     times = np.atleast_1d(np.asarray(times, dtype=float))
+    if len(times) <= 1:   # one hit time is one chunk (the fixed-time plans of the closed loop)
+        return [times]
     step = max(1, MAX_CHUNK_CONTACTS // max(1, contacts_per_time(problem)))
     if most is not None:
         step = min(step, most)

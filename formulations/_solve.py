@@ -219,7 +219,10 @@ def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0),
     t_start = time.perf_counter() if t_start is None else t_start
     st_cold = structure(problem, free_time)
     best, failures, statuses = None, [], []
-    for start in tqdm(starts, desc="starts", unit="solve", delay=PROGRESS_DELAY, disable=None, leave=False):
+    loop = starts   # a bar only where there is progress to show (and no cost on one start)
+    if len(starts) > 1:
+        loop = tqdm(starts, desc="starts", unit="solve", delay=PROGRESS_DELAY, disable=None, leave=False)
+    for start in loop:
         use_warm = warm is not None and warm.get("shape_params") == tuple(start.shape_params)
         built = build(structure(problem, free_time, warm=use_warm)) if use_warm else build(st_cold)
         p = parameters(problem, start.t, start.shape_params)

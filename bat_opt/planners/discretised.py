@@ -94,7 +94,9 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
     contacts_total = 0
     scanned = 0
     best = None    # (states, index, energy)
-    for chunk in tqdm(chunks, desc="hit times", unit="chunk", delay=PROGRESS_DELAY, disable=None, leave=False):
+    if len(chunks) > 1:   # a bar only where there is progress to show (and no cost on one hit time)
+        chunks = tqdm(chunks, desc="hit times", unit="chunk", delay=PROGRESS_DELAY, disable=None, leave=False)
+    for chunk in chunks:
         st = evaluate(P, chunk)
         contacts_total += st.contacts * len(chunk)
         good = st.per_time() >= P.planner.min_feasible
