@@ -208,9 +208,9 @@ class Sim:
     defaults are the realistic truth; ``--truth ideal`` (today's truth) ignores the table.
     """
 
-    #: the arm's truth: "ideal" (the commanded hit state plus Sec. V's actuation noise) or "mujoco"
-    #: (the WAM's joint controller in MuJoCo tracking the command stream, docs/truth.md)
-    arm: str = "ideal"
+    #: the arm's truth: "mujoco" (the WAM's joint controller in MuJoCo tracking the command stream,
+    #: docs/truth.md) or "ideal" (the commanded hit state plus Sec. V's actuation noise)
+    arm: str = "mujoco"
     #: per-throw drag coefficient C_d (1 + u), u uniform in [-drag_spread, drag_spread] [-]
     drag_spread: float = 0.2
     #: Magnus lift of a ball, C_L = magnus * S with the spin parameter S = r |omega| / |v| [-]

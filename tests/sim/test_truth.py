@@ -19,8 +19,9 @@ from bat_opt.sim.truth import RealisticCamera, realistic, throw_truth, with_trut
 from conftest import EXAMPLES
 
 #: every realistic source off
-OFF = Sim(drag_spread=0.0, magnus=0.0, camera_latency=0.0, calibration_offset=0.0, calibration_rotation=0.0,
-          frame_jitter=0.0, drop=0.0)
+#: every realistic source off, the arm included (the ideal arm is the ideal truth's)
+OFF = Sim(arm="ideal", drag_spread=0.0, magnus=0.0, camera_latency=0.0, calibration_offset=0.0,
+          calibration_rotation=0.0, frame_jitter=0.0, drop=0.0)
 
 
 @pytest.fixture(scope="module")
