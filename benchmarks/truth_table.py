@@ -69,20 +69,21 @@ class Runs:
         self.data = json.loads(path.read_text()) if path and path.exists() else {}
 
     def get(self, obj: str, truth: str, modes, selection="min-energy", sim: dict | None = None,
-            throws: int | None = None) -> dict:
-        """{mode: run record} of the closed loop on ``obj`` under ``truth`` with ``selection`` and
-        the [sim] fields ``sim`` changed from the example's."""
+            throws: int | None = None, policy: str = "earliest") -> dict:
+        """{mode: run record} of the closed loop on ``obj`` under ``truth`` with ``selection``,
+        the scan ``policy`` and the [sim] fields ``sim`` changed from the example's."""
         n = throws or self.throws
         out, todo = {}, []
         for m in modes:
-            key = json.dumps([obj, truth, m, selection, sorted((sim or {}).items()), n, self.seed])
+            choice = selection if policy == "earliest" else f"{selection}/{policy}"
+            key = json.dumps([obj, truth, m, choice, sorted((sim or {}).items()), n, self.seed])
             if key in self.data:
                 out[m] = self.data[key]
             else:
                 todo.append((m, key))
         if todo:
             P = load_problem(ROOT / "examples" / OBJECTS[obj]).with_task(hit_time=None)
-            P = P.with_settings(selection=selection)
+            P = P.with_settings(selection=selection, policy=policy)
             if sim:
                 P = replace(P, sim=replace(P.sim, **sim))
             settings = [with_truth(LoopSettings(mode=m), P, self.seed, truth) for m, _ in todo]
@@ -166,29 +167,39 @@ def paired(a: list, b: list, rng) -> tuple[int, float, float, float, int]:
     return len(d), float(d.mean()), float(lo), float(hi), differ
 
 
+#: the hit-state choices compared under the realistic truth: (label, selection, policy). The
+#: loop's "min-energy" policy takes the least cost over the first slice of hit times it scans
+#: (LoopSettings.hit_times_per_frame = 16, 80 ms) that has a feasible state, instead of
+#: Algorithm 1's earliest hit time: a look-ahead that gives the robust choice hit times to choose from
+CHOICES = (("min-energy", "min-energy", "earliest"), ("robust", "robust", "earliest"),
+           ("min-energy, look-ahead", "min-energy", "min-energy"), ("robust, look-ahead", "robust", "min-energy"))
+
+
 def robust(runs: Runs, objects) -> None:
     print(f"### Robust against min-energy selection, realistic truth ({runs.throws} throws, seed {runs.seed}, "
           "the same throws)")
     print()
-    print("| object | mode | selection | success [95 % CI] | no plan | median error | misses by source | "
+    print("| object | mode | choice | success [95 % CI] | no plan | median error | misses by source | "
           "planning per frame, median / p95 |")
     print("|---|---|---|---:|---:|---:|---|---:|")
     pairs = []
     for obj in objects:
-        me = runs.get(obj, "realistic", MODES)
-        ro = runs.get(obj, "realistic", MODES, selection="robust")
+        res = {label: runs.get(obj, "realistic", MODES, selection=sel, policy=pol) for label, sel, pol in CHOICES}
         for mode in MODES:
-            for sel, res in (("min-energy", me), ("robust", ro)):
-                s = res[mode]["summary"]
-                print(f"| {obj} | {mode} | {sel} | {success_cell(s)} | {s['throws'] - s['planned']} of "
+            for label, *_ in CHOICES:
+                s = res[label][mode]["summary"]
+                print(f"| {obj} | {mode} | {label} | {success_cell(s)} | {s['throws'] - s['planned']} of "
                       f"{s['throws']} | {error_cell(s)} | {sources_cell(s)} | {time_cell(s)} |")
-            pairs.append((obj, mode, paired(me[mode]["throws"], ro[mode]["throws"], np.random.default_rng(0))))
+            ref = res["min-energy"][mode]["throws"]
+            for label, *_ in CHOICES[1:]:
+                pairs.append((obj, mode, label, paired(ref, res[label][mode]["throws"], np.random.default_rng(0))))
     print()
-    print("| object | mode | planned by both | success, robust - min-energy [95 % bootstrap CI] | hit states that differ |")
-    print("|---|---|---:|---:|---:|")
-    for obj, mode, (n, d, lo, hi, differ) in pairs:
+    print("| object | mode | choice | planned by both | success, choice - min-energy [95 % bootstrap CI] | "
+          "hit states that differ |")
+    print("|---|---|---|---:|---:|---:|")
+    for obj, mode, label, (n, d, lo, hi, differ) in pairs:
         cell = f"{100 * d:+.1f} points [{100 * lo:+.1f}, {100 * hi:+.1f}]" if n else "none"
-        print(f"| {obj} | {mode} | {n} | {cell} | {differ} of {n} |")
+        print(f"| {obj} | {mode} | {label} | {n} | {cell} | {differ} of {n} |")
     print()
 
 
