@@ -170,9 +170,12 @@ def paired(a: list, b: list, rng) -> tuple[int, float, float, float, int]:
 #: the hit-state choices compared under the realistic truth: (label, selection, policy). The
 #: loop's "min-energy" policy takes the least cost over the first slice of hit times it scans
 #: (LoopSettings.hit_times_per_frame = 16, 80 ms) that has a feasible state, instead of
-#: Algorithm 1's earliest hit time: a look-ahead that gives the robust choice hit times to choose from
-CHOICES = (("min-energy", "min-energy", "earliest"), ("robust", "robust", "earliest"),
-           ("min-energy, look-ahead", "min-energy", "min-energy"), ("robust, look-ahead", "robust", "min-energy"))
+#: Algorithm 1's earliest hit time: a look-ahead that gives the robust choice hit times to choose
+#: from. The look-ahead runs in replan mode only (the mode the loop would use it in; it halves the
+#: benchmark's time)
+CHOICES = (("min-energy", "min-energy", "earliest", MODES), ("robust", "robust", "earliest", MODES),
+           ("min-energy, look-ahead", "min-energy", "min-energy", ("replan",)),
+           ("robust, look-ahead", "robust", "min-energy", ("replan",)))
 
 
 def robust(runs: Runs, objects) -> None:
@@ -184,15 +187,19 @@ def robust(runs: Runs, objects) -> None:
     print("|---|---|---|---:|---:|---:|---|---:|")
     pairs = []
     for obj in objects:
-        res = {label: runs.get(obj, "realistic", MODES, selection=sel, policy=pol) for label, sel, pol in CHOICES}
+        res = {label: runs.get(obj, "realistic", modes, selection=sel, policy=pol)
+               for label, sel, pol, modes in CHOICES}
         for mode in MODES:
-            for label, *_ in CHOICES:
+            for label, *_, modes in CHOICES:
+                if mode not in modes:
+                    continue
                 s = res[label][mode]["summary"]
                 print(f"| {obj} | {mode} | {label} | {success_cell(s)} | {s['throws'] - s['planned']} of "
                       f"{s['throws']} | {error_cell(s)} | {sources_cell(s)} | {time_cell(s)} |")
             ref = res["min-energy"][mode]["throws"]
-            for label, *_ in CHOICES[1:]:
-                pairs.append((obj, mode, label, paired(ref, res[label][mode]["throws"], np.random.default_rng(0))))
+            for label, *_, modes in CHOICES[1:]:
+                if mode in modes:
+                    pairs.append((obj, mode, label, paired(ref, res[label][mode]["throws"], np.random.default_rng(0))))
     print()
     print("| object | mode | choice | planned by both | success, choice - min-energy [95 % bootstrap CI] | "
           "hit states that differ |")
