@@ -17,6 +17,9 @@ jitter under every configuration: common random numbers):
   min-energy ones: success with intervals, the paired difference over the throws both planned
   (a 95 % bootstrap interval over throws), how many hit states differ, the misses by source and
   the planning time per frame of each selection;
+* ``timing``: the planning time per frame of each choice, side by side in this process (replan,
+  ``--timing-throws`` throws, each throw under every choice in turn): the run's own per-frame
+  times come from worker processes sharing the machine;
 * ``sensitivity``: the ball, replan, realistic, each error source scaled by 0, 0.5, 1 and 2 times
   its default with the others at their defaults (the arm: "ideal" for 0, MuJoCo for 1): a table
   and the figure ``--figure`` (success with its interval against the scale, one line a source).
@@ -47,7 +50,8 @@ sys.path.insert(0, str(ROOT))
 from bat_opt.analysis.sweep import wilson  # noqa: E402
 from bat_opt.problem import Sim, load_problem  # noqa: E402
 from bat_opt.sim import MODES  # noqa: E402
-from bat_opt.sim.closed_loop import LoopSettings, miss_source, simulate_settings, summarize  # noqa: E402
+from bat_opt.sim import world  # noqa: E402
+from bat_opt.sim.closed_loop import LoopSettings, miss_source, run_throw, simulate_settings, summarize  # noqa: E402
 from bat_opt.sim.truth import TRUTHS, with_truth  # noqa: E402
 
 QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
@@ -210,6 +214,32 @@ def robust(runs: Runs, objects) -> None:
     print()
 
 
+def timing(objects, throws: int, seed: int) -> None:
+    """Planning time per frame of each choice, side by side: in this process, replan mode, each
+    throw run under every choice back to back (so a slow spell of the machine hits all alike),
+    after one untimed warm-up throw under each."""
+    print(f"### Planning time per frame, side by side (realistic truth, replan, {throws} throws per object, "
+          f"seed {seed}, one process, each throw under every choice in turn; wall time)")
+    print()
+    print("| object | choice | frames | median [ms] | p95 [ms] | max [ms] |")
+    print("|---|---|---:|---:|---:|---:|")
+    for obj in objects:
+        P0 = load_problem(ROOT / "examples" / OBJECTS[obj]).with_task(hit_time=None)
+        probs = [P0.with_settings(selection=sel, policy=pol) for _, sel, pol, _ in CHOICES]
+        sets = [with_truth(LoopSettings(mode="replan"), P, seed, "realistic") for P in probs]
+        hand = world.random_hand_throws(np.random.default_rng(seed), throws, around=P0)
+        frames = [[] for _ in CHOICES]
+        for P, S in zip(probs, sets):   # warm-up: CasADi's miss Jacobian and the caches are built untimed
+            run_throw(P, hand[0], S, seed * 1_000_003, 0)
+        for i, h in enumerate(hand):
+            for j, (P, S) in enumerate(zip(probs, sets)):
+                frames[j] += run_throw(P, h, S, seed * 1_000_003 + i, i).planning_times
+        for (label, *_), f in zip(CHOICES, frames):
+            f = np.array(f) * 1e3
+            print(f"| {obj} | {label} | {len(f)} | {np.median(f):.2f} | {np.percentile(f, 95):.2f} | {f.max():.2f} |")
+    print()
+
+
 def sensitivity_points(runs: Runs, sources, throws: int):
     """{source: [(scale, summary)]} for the ball, replan, realistic."""
     base = runs.get("ball", "realistic", ["replan"], throws=throws)["replan"]["summary"]
@@ -278,7 +308,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1 if QUICK else 2)
     ap.add_argument("--objects", default=",".join(OBJECTS))
-    ap.add_argument("--parts", default="table,robust,sensitivity")
+    ap.add_argument("--timing-throws", type=int, default=2 if QUICK else 40)
+    ap.add_argument("--parts", default="table,robust,timing,sensitivity")
     ap.add_argument("--cache", type=Path, default=None, help="JSON file of runs (read, then extended)")
     ap.add_argument("--figure", type=Path, default=None if QUICK else ROOT / "docs/figures/sensitivity.png")
     args = ap.parse_args(argv)
@@ -293,6 +324,8 @@ def main(argv=None) -> int:
         table(runs, objects)
     if "robust" in parts:
         robust(runs, objects)
+    if "timing" in parts:
+        timing(objects, args.timing_throws, args.seed)
     if "sensitivity" in parts:
         sensitivity(runs, SOURCES[:1] if QUICK else SOURCES, args.sens_throws, args.figure)
     print(f"<!-- {time.perf_counter() - t0:.0f} s (cached runs are not re-run) -->")
