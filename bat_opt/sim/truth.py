@@ -20,8 +20,8 @@ truth adds, each switched and sized by a field of the problem's ``[sim]`` table
   "mujoco", the WAM's joint controller in MuJoCo tracking the command stream (:func:`mujoco_arm`).
 
 Random numbers. The camera's noise and drops and the ideal arm's actuation error come from the
-throw's generator exactly as in the ideal truth, so a realistic run with every source at 0 is the
-ideal run. Every realistic source draws from its own stream (:data:`STREAMS`): the calibration
+throw's generator exactly as in the ideal truth, so a realistic run with every source at 0 and
+arm "ideal" is the ideal run. Every realistic source draws from its own stream (:data:`STREAMS`): the calibration
 from the run's seed (one draw per run, shared by its throws and modes), the drag factor and the
 jitter from the throw's seed. A draw does not depend on any size, so switching one source on
 changes nothing that another source drew, and scaling a source scales the same realisation.
