@@ -73,13 +73,16 @@ class Runs:
         self.data = json.loads(path.read_text()) if path and path.exists() else {}
 
     def get(self, obj: str, truth: str, modes, selection="min-energy", sim: dict | None = None,
-            throws: int | None = None, policy: str = "earliest") -> dict:
+            throws: int | None = None, policy: str = "earliest", arm_std=None) -> dict:
         """{mode: run record} of the closed loop on ``obj`` under ``truth`` with ``selection``,
-        the scan ``policy`` and the [sim] fields ``sim`` changed from the example's."""
+        the scan ``policy``, the [sim] fields ``sim`` changed from the example's and, if given,
+        the robust cost's tracking standard deviations ``arm_std`` (theta, theta_dot)."""
         n = throws or self.throws
         out, todo = {}, []
         for m in modes:
             choice = selection if policy == "earliest" else f"{selection}/{policy}"
+            if arm_std is not None:
+                choice += "/arm_std=" + ",".join(f"{v:g}" for v in arm_std)
             key = json.dumps([obj, truth, m, choice, sorted((sim or {}).items()), n, self.seed])
             if key in self.data:
                 out[m] = self.data[key]
@@ -88,6 +91,8 @@ class Runs:
         if todo:
             P = load_problem(ROOT / "examples" / OBJECTS[obj]).with_task(hit_time=None)
             P = P.with_settings(selection=selection, policy=policy)
+            if arm_std is not None:
+                P = P.with_uncertainty(None, np.diag(np.square(arm_std)).tolist())
             if sim:
                 P = replace(P, sim=replace(P.sim, **sim))
             settings = [with_truth(LoopSettings(mode=m), P, self.seed, truth) for m, _ in todo]
@@ -180,6 +185,11 @@ def paired(a: list, b: list, rng) -> tuple[int, float, float, float, int]:
 CHOICES = (("min-energy", "min-energy", "earliest", MODES), ("robust", "robust", "earliest", MODES),
            ("min-energy, look-ahead", "min-energy", "min-energy", ("replan",)),
            ("robust, look-ahead", "robust", "min-energy", ("replan",)))
+#: the hexagon's robust choice again with the robust cost's tracking error sized to what MuJoCo's
+#: arm shows at the hexagon's touch (theta2 27-43 mrad, theta2_dot up to 0.28 rad/s off; README):
+#: does a larger tracking covariance make robust selection help it? (replan, hexagon only)
+SIZED = ("robust, tracking sized", "robust", "earliest", ("replan",))
+SIZED_ARM_STD = (7e-3, 35e-3, 0.06, 0.2)
 
 
 def robust(runs: Runs, objects) -> None:
@@ -191,17 +201,19 @@ def robust(runs: Runs, objects) -> None:
     print("|---|---|---|---:|---:|---:|---|---:|")
     pairs = []
     for obj in objects:
-        res = {label: runs.get(obj, "realistic", modes, selection=sel, policy=pol)
-               for label, sel, pol, modes in CHOICES}
+        choices = CHOICES + ((SIZED,) if obj == "hexagon" else ())
+        res = {label: runs.get(obj, "realistic", modes, selection=sel, policy=pol,
+                               arm_std=SIZED_ARM_STD if label == SIZED[0] else None)
+               for label, sel, pol, modes in choices}
         for mode in MODES:
-            for label, *_, modes in CHOICES:
+            for label, *_, modes in choices:
                 if mode not in modes:
                     continue
                 s = res[label][mode]["summary"]
                 print(f"| {obj} | {mode} | {label} | {success_cell(s)} | {s['throws'] - s['planned']} of "
                       f"{s['throws']} | {error_cell(s)} | {sources_cell(s)} | {time_cell(s)} |")
             ref = res["min-energy"][mode]["throws"]
-            for label, *_, modes in CHOICES[1:]:
+            for label, *_, modes in choices[1:]:
                 if mode in modes:
                     pairs.append((obj, mode, label, paired(ref, res[label][mode]["throws"], np.random.default_rng(0))))
     print()
