@@ -29,7 +29,7 @@ TABLES = {
                     "| 0.3 | nlp-free-time |", "| mu | NLP vs discretised (same hit time): found where it found |"],
     "truth_table.py": ["| object | truth | mode | missed object | missed target | close | success [95 % CI] |",
                        "| ball | realistic | replan |", "| hexagon | ideal | plan-once |",
-                       "| hexagon | replan | robust, look-ahead |", "| ball | robust, look-ahead |",
+                       "| hexagon | replan | robust, look-ahead |", "| hexagon | replan | robust, tracking sized |", "| ball | robust, look-ahead |",
                        "| drag_spread (0.2) |", "| arm (ideal / MuJoCo) |"],
     "speed.py": ["| configuration | wall median | wall p95 | n | CPU median | CPU p95 | note |",
                  "| nlp, ipopt |", "| nlp, sqp |", "| nlp-free-time, sqp, no plan |",
