@@ -137,8 +137,7 @@ def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
         Vx2, Vy2 = Vx + Px / P.object.mass, Vy + Py / P.object.mass
         w2 = w + cross(rx, ry, Px, Py) / P.object.inertia
     tf, err = closest_approach(x, y, Vx2, Vy2, *P.task.target, P.model.gravity)
-    return Resimulation((px, py), (nx, ny), a, gap, v_n, I, (Vx2, Vy2), w2, tf, err, I_t, mode,
-                        nlp_mode if mu != 0 else -1)
+    return Resimulation((px, py), (nx, ny), a, gap, v_n, I, (Vx2, Vy2), w2, tf, err, I_t, mode, nlp_mode)
 
 
 def check_plan(problem, plan: Plan, sim: Resimulation | None = None) -> dict:

@@ -443,7 +443,9 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
         # the attribution chain (docs/truth.md): the commanded hit on the true object state with
         # the filter's flight after the hit, then with the true flight, then the arm's execution
         model = world.bat_truth(problem, state, theta, theta_dot, drag=drag, contact=S.contact)
-        impact = world.bat_truth(true_problem, state, theta, theta_dot, drag=drag, contact=S.contact)
+        # the truth's impact differs only where its friction does: else the same hit, not run twice
+        impact = model if true_problem.task.friction == problem.task.friction else \
+            world.bat_truth(true_problem, state, theta, theta_dot, drag=drag, contact=S.contact)
         steps = ((MISS_STEPS[0], model), (MISS_STEPS[1], impact), (MISS_STEPS[2], ideal), (arm_source, res))
         out.attribution = {name: float(r.target_error) if r.touched else math.inf for name, r in steps}
         out.source = "" if out.category == "success" else next(
