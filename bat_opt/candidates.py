@@ -42,6 +42,21 @@ CONDITIONS = {
 }
 
 
+def deepest_failure(removed: dict) -> Status:
+    """The status of the last condition (in :data:`CONDITIONS` order) that removed anything, from
+    removal counts by condition: how far the best candidate got."""
+    status = Status.UNREACHABLE
+    for name, (_, st) in CONDITIONS.items():
+        if int(removed.get(name, 0)):
+            status = st
+    return status
+
+
+def removed_summary(removed: dict) -> str:
+    """The removal counts by condition as text, "name: count what, ..." ("" if none removed)."""
+    return ", ".join(f"{name}: {int(v)} {CONDITIONS[name][0]}" for name, v in removed.items() if int(v))
+
+
 @dataclass
 class States:
     """Every candidate state that survived to the velocity step, flattened, at hit times t."""

@@ -13,8 +13,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from bat_opt.candidates import CONDITIONS, evaluate, scan_times, time_chunks
-from bat_opt.plan import Plan, Status
+from bat_opt.candidates import deepest_failure, evaluate, removed_summary, scan_times, time_chunks
+from bat_opt.plan import Plan
 from bat_opt.planners.base import get_planner, options_error, register
 
 from formulations._nlp import SOLVERS
@@ -110,15 +110,11 @@ def _infeasible(problem, chunks, t0) -> Plan:
     for st in chunks:
         for name, v in st.removed.items():
             removed[name] = removed.get(name, 0) + int(np.sum(v))
-    status = Status.UNREACHABLE
-    for name, (_, st_) in CONDITIONS.items():
-        if removed.get(name, 0):
-            status = st_
     contacts = sum(st.contacts * len(st.times) for st in chunks)
-    parts = ", ".join(f"{k}: {v} {CONDITIONS[k][0]}" for k, v in removed.items() if v)
     reason = (f"no discretised state in the reach window has a feasible theta1_dot, even with Omega and Phi "
-              f"{RELAXATION:g}x larger; no NLP solve was started ({contacts} contact samples; removed: {parts})")
-    return Plan(status, NAME, problem.model.impact, problem.model.energy, reason=reason, eliminated=removed,
+              f"{RELAXATION:g}x larger; no NLP solve was started ({contacts} contact samples; removed: "
+              f"{removed_summary(removed)})")
+    return Plan(deepest_failure(removed), NAME, problem.model.impact, problem.model.energy, reason=reason, eliminated=removed,
                 hit_times_scanned=sum(len(st.times) for st in chunks), solve_time_s=time.perf_counter() - t0)
 
 

@@ -18,7 +18,8 @@ import numpy as np
 
 from tqdm import tqdm
 
-from bat_opt.candidates import CONDITIONS, evaluate, robust_rates, scan_times, state_energy, state_plan, time_chunks
+from bat_opt.candidates import (deepest_failure, evaluate, removed_summary, robust_rates, scan_times, state_energy,
+                               state_plan, time_chunks)
 from bat_opt.plan import Plan, Status
 from bat_opt.planners.base import options_error, register
 from bat_opt.problem import POLICIES, Problem
@@ -32,7 +33,6 @@ PROGRESS_DELAY = 2.0
 
 
 def _reason(removed_total: dict, contacts_total: int, status: Status) -> str:
-    parts = [f"{name}: {int(v)} {CONDITIONS[name][0]}" for name, v in removed_total.items() if int(v)]
     head = {
         Status.UNREACHABLE: "no sampled contact with n_x > 0 is within reach (19)",
         Status.TASK_CONDITION: "no reachable contact satisfies the task conditions (13), (14)",
@@ -41,16 +41,7 @@ def _reason(removed_total: dict, contacts_total: int, status: Status) -> str:
         Status.NO_FEASIBLE_VELOCITY: "feasible poses exist, but no theta1_dot satisfies (26), (31) and Omega",
         Status.FOLLOW_THROUGH: "feasible states exist, but after none of them can the arm brake to rest inside Theta",
     }[status]
-    return f"{head} ({contacts_total} contact samples; removed: {', '.join(parts) or 'none'})"
-
-
-def _deepest_failure(removed_total: dict) -> Status:
-    """The last condition that removed anything: how far the best candidate got."""
-    status = Status.UNREACHABLE
-    for name, (_, st) in CONDITIONS.items():
-        if int(removed_total.get(name, 0)):
-            status = st
-    return status
+    return f"{head} ({contacts_total} contact samples; removed: {removed_summary(removed_total) or 'none'})"
 
 
 def plan(problem: Problem, hit_time: float | None = None, policy: str | None = None,
@@ -144,7 +135,7 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
             if np.hypot(x, y) > P.reach_radius:
                 return fail(Status.OUT_OF_REACH, f"at t = {hit_time} s the object is {np.hypot(x, y):.3f} m "
                                                  f"from J1, beyond the reach of the bat", removed_total, scanned)
-        status = _deepest_failure(removed_total)
+        status = deepest_failure(removed_total)
         return fail(status, _reason(removed_total, contacts_total, status), removed_total, scanned)
 
     st, i, E, _, rate = best
