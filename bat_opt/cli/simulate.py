@@ -10,7 +10,7 @@ from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError
                                 check_animation_path, check_plot_path, check_workers, planner_arg, problem_arg,
                                 save, save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
-from bat_opt.sim import MODES
+from bat_opt.sim import MODES, TRUTHS
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import default_problem, load_problem
 
@@ -29,7 +29,7 @@ def add_arguments(p) -> None:
     p.add_argument("--mode", default="both", choices=(*MODES, "both"),
                    help="plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
     scheduler_args(p)
-    p.add_argument("--truth", default="ideal", choices=("ideal", "realistic"),
+    p.add_argument("--truth", default="ideal", choices=TRUTHS,
                    help="ideal: the truth is the filter's flight model, the camera's noise and the commanded hit "
                         "plus the actuation noise; realistic: adds the problem's [sim] error sources (per-throw "
                         "drag, Magnus lift, camera latency, calibration, jitter, drops; docs/truth.md)")

@@ -14,7 +14,7 @@ from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, ch
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import DEFAULT_NAME, problem_data
-from bat_opt.sim import MODES
+from bat_opt.sim import MODES, TRUTHS
 
 NAME = "sweep"
 HELP = "a parameter study: the closed loop's success rate over a grid of problem settings"
@@ -30,7 +30,7 @@ def add_arguments(p) -> None:
                    help="hand throws per combination (the same throws for every combination)")
     seed_arg(p)
     p.add_argument("--mode", default="plan-once", choices=MODES, help="closed-loop mode")
-    p.add_argument("--truth", default="ideal", choices=("ideal", "realistic"),
+    p.add_argument("--truth", default="ideal", choices=TRUTHS,
                    help="the simulated truth (bat-opt simulate --truth); realistic: sim.* keys sweep its error sources")
     planner_arg(p, "planner of each frame: one that can spread its scan over camera frames")
     scheduler_args(p)

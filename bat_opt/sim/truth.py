@@ -37,11 +37,11 @@ import numpy as np
 
 from bat_opt.model.drag import Drag, magnus_k
 from bat_opt.problem import SIM_ARMS, Problem, Sim
+from bat_opt.sim import TRUTHS
 
 #: the independent random streams of the realistic truth (a key each, appended to the seed)
 STREAMS = {"calibration": 1, "drag": 2, "jitter": 3}
 
-TRUTHS = ("ideal", "realistic")
 
 
 def _stream(seed: int, name: str) -> np.random.Generator:
