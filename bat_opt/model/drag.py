@@ -222,15 +222,11 @@ def flight_jacobian(state, k: float):
 
 
 def _rhs(k: float, g: float, magnus: float = 0.0):
-    if magnus:
-        def f(t, y):
-            ax, ay, _ = drag_acceleration(y[2], y[3], k, g, math.sqrt)
-            mx, my = magnus_acceleration(y[2], y[3], y[5], magnus)
-            return [y[2], y[3], ax + mx, ay + my, y[5], 0.0]
-        return f
-
     def f(t, y):
         ax, ay, _ = drag_acceleration(y[2], y[3], k, g, math.sqrt)
+        if magnus:
+            mx, my = magnus_acceleration(y[2], y[3], y[5], magnus)
+            ax, ay = ax + mx, ay + my
         return [y[2], y[3], ax, ay, y[5], 0.0]
     return f
 
