@@ -15,13 +15,13 @@ discretised plans are, and the plan that passes with the least cost wins: the en
 
 from __future__ import annotations
 
-import time
-
-import numpy as np
-
+import contextlib
 import math
+import time
 from dataclasses import dataclass, replace
 from typing import Callable
+
+import numpy as np
 
 from tqdm import tqdm
 
@@ -205,10 +205,8 @@ def solve_once(problem, built, z0, p, lbx, ubx, lam_x=None, lam_g=None):
     if lam_x is not None:
         args.update(lam_x0=lam_x, lam_g0=lam_g)
     try:
-        if built.solver_name == "sqp":
-            with quiet_stdout():  # qpOASES prints its QP errors from C, whatever printLevel says
-                sol = built.solver(**args)
-        else:
+        # qpOASES prints its QP errors from C, whatever printLevel says
+        with quiet_stdout() if built.solver_name == "sqp" else contextlib.nullcontext():
             sol = built.solver(**args)
         stats = built.solver.stats()
     except RuntimeError as e:  # CasADi raises on NaN in the functions it evaluates (and stats() may)
