@@ -78,11 +78,11 @@ class Runs:
         the scan ``policy``, the [sim] fields ``sim`` changed from the example's and, if given,
         the robust cost's tracking standard deviations ``arm_std`` (theta, theta_dot)."""
         n = throws or self.throws
+        choice = selection if policy == "earliest" else f"{selection}/{policy}"
+        if arm_std is not None:
+            choice += "/arm_std=" + ",".join(f"{v:g}" for v in arm_std)
         out, todo = {}, []
         for m in modes:
-            choice = selection if policy == "earliest" else f"{selection}/{policy}"
-            if arm_std is not None:
-                choice += "/arm_std=" + ",".join(f"{v:g}" for v in arm_std)
             key = json.dumps([obj, truth, m, choice, sorted((sim or {}).items()), n, self.seed])
             if key in self.data:
                 out[m] = self.data[key]
