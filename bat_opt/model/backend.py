@@ -8,6 +8,8 @@ branches differ between the two; :func:`ops` picks the right set from the argume
 
 from __future__ import annotations
 
+import contextlib
+
 import numpy as np
 
 from bat_opt.model.constants import DEGENERATE_LEAD
@@ -17,11 +19,21 @@ class _NumpyOps:
     sin = staticmethod(np.sin)
     cos = staticmethod(np.cos)
     sqrt = staticmethod(np.sqrt)
+    cbrt = staticmethod(np.cbrt)
     atan2 = staticmethod(np.arctan2)
     acos = staticmethod(np.arccos)
     fabs = staticmethod(np.abs)
     fmax = staticmethod(np.maximum)
     fmin = staticmethod(np.minimum)
+    sign = staticmethod(np.sign)
+    copysign = staticmethod(np.copysign)
+    isfinite = staticmethod(np.isfinite)
+    isnan = staticmethod(np.isnan)
+    land = staticmethod(np.logical_and)
+    lor = staticmethod(np.logical_or)
+    lnot = staticmethod(np.logical_not)
+    nan = np.nan
+    inf = np.inf
 
     @staticmethod
     def where(cond, a, b):
@@ -35,22 +47,73 @@ class _CasadiOps:
         self.sin, self.cos, self.sqrt = ca.sin, ca.cos, ca.sqrt
         self.atan2, self.acos, self.fabs = ca.atan2, ca.acos, ca.fabs
         self.fmax, self.fmin = ca.fmax, ca.fmin
+        self.sign, self.copysign = ca.sign, ca.copysign
+        self.land, self.lor, self.lnot = ca.logic_and, ca.logic_or, ca.logic_not
         self.where = ca.if_else
+        self.nan, self.inf = float("nan"), float("inf")
+
+    def cbrt(self, x):
+        """The real cube root (CasADi has no cbrt): sign(x) |x|^(1/3)."""
+        import casadi as ca
+
+        return ca.sign(x) * ca.power(ca.fabs(x), 1.0 / 3.0)
+
+    def isfinite(self, x):
+        # |x| < inf is false for inf and NaN; x != x would be simplified to 0 by CasADi
+        return self.fabs(x) < self.inf
+
+    def isnan(self, x):
+        return self.lnot(self.fabs(x) <= self.inf)
+
+
+class _CasadiNumpyOps(_CasadiOps):
+    """CasADi operations that keep numpy's NaN semantics where C's differ: fmax and fmin
+    propagate a NaN (C's fmax(NaN, 1) is 1, numpy.maximum's NaN). For code generated from the
+    numpy planners' functions (:func:`numpy_semantics`), never for an NLP's expressions."""
+
+    def fmax(self, a, b):
+        import casadi as ca
+
+        return ca.if_else(self.land(self.fabs(a) <= self.inf, self.fabs(b) <= self.inf), ca.fmax(a, b), a + b)
+
+    def fmin(self, a, b):
+        import casadi as ca
+
+        return ca.if_else(self.land(self.fabs(a) <= self.inf, self.fabs(b) <= self.inf), ca.fmin(a, b), a + b)
 
 
 _NP = _NumpyOps()
 _CA = None
+_CA_NUMPY = None
+#: whether ops() gives CasADi symbols numpy's semantics (:func:`numpy_semantics`)
+_numpy_semantics = False
 
 
 def ops(*args):
     """The numpy operations, or the CasADi ones if any argument is a CasADi type."""
-    global _CA
+    global _CA, _CA_NUMPY
     for a in args:
         if type(a).__module__.startswith("casadi"):
+            if _numpy_semantics:
+                if _CA_NUMPY is None:
+                    _CA_NUMPY = _CasadiNumpyOps()
+                return _CA_NUMPY
             if _CA is None:
                 _CA = _CasadiOps()
             return _CA
     return _NP
+
+
+@contextlib.contextmanager
+def numpy_semantics():
+    """Within the block, CasADi symbols get :class:`_CasadiNumpyOps`: for generating C code that
+    computes what the numpy path computes (bat_opt.kernels), NaN propagation included."""
+    global _numpy_semantics
+    old, _numpy_semantics = _numpy_semantics, True
+    try:
+        yield
+    finally:
+        _numpy_semantics = old
 
 
 def cross(ax, ay, bx, by):
@@ -85,7 +148,40 @@ def wrap_into(angle, lo, hi):
     return np.where(a <= hi, a, np.nan)
 
 
-# --- real roots, vectorised (numpy only) -----------------------------------------------------
+# --- real roots, elementwise ---------------------------------------------------------------
+# Written on components with ops(), so that the same code runs vectorised on numpy arrays and on
+# CasADi symbols (bat_opt.kernels generates C from it); quadratic_roots and cubic_roots stack the
+# roots on a last axis for numpy callers.
+
+def _nz(x, o):
+    """x where it is nonzero, else 1 (a safe divisor)."""
+    return o.where(x != 0, x, 1.0)
+
+
+def _newton(a, b, c, d, x, o):
+    """x after one Newton step on a x^3 + b x^2 + c x + d (no step where it is not finite)."""
+    f = ((a * x + b) * x + c) * x + d
+    fp = (3.0 * a * x + 2.0 * b) * x + c
+    step = o.where(o.fabs(fp) > 0, f / _nz(fp, o), 0.0)
+    return x - o.where(o.isfinite(step), step, 0.0)
+
+
+def quadratic_root_pair(a, b, c):
+    """The real roots (r1, r2) of a x^2 + b x + c = 0, elementwise, NaN where absent (numpy or
+    CasADi); see :func:`quadratic_roots`."""
+    o = ops(a, b, c)
+    scale = o.fmax(o.fmax(o.fabs(a), o.fabs(b)), o.fabs(c))
+    scale = o.where(scale > 0, scale, 1.0)
+    lin = o.fabs(a) <= DEGENERATE_LEAD * scale
+    disc = b * b - 4.0 * a * c
+    sq = o.sqrt(o.where(disc >= 0, disc, o.nan))
+    qq = -0.5 * (b + o.copysign(sq, b))
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        r1 = qq / o.where(lin, o.nan, a)
+        r2 = c / qq
+        rl = -c / b
+    return o.where(lin, rl, r1), o.where(lin, o.nan, r2)
+
 
 def quadratic_roots(a, b, c):
     """Real roots of a x^2 + b x + c = 0, elementwise; shape (..., 2), NaN where absent.
@@ -94,19 +190,60 @@ def quadratic_roots(a, b, c):
     the linear root.
     """
     a, b, c = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, b, c)))
-    scale = np.maximum.reduce([np.abs(a), np.abs(b), np.abs(c)])
-    scale = np.where(scale > 0, scale, 1.0)
-    lin = np.abs(a) <= DEGENERATE_LEAD * scale
-    disc = b * b - 4.0 * a * c
-    sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
-    qq = -0.5 * (b + np.copysign(sq, b))
+    return np.stack(quadratic_root_pair(a, b, c), axis=-1)
+
+
+def cubic_root_triple(a, b, c, d):
+    """The real roots (x1, x2, x3) of a x^3 + b x^2 + c x + d = 0, elementwise, NaN where absent
+    (numpy or CasADi); see :func:`cubic_roots`."""
+    o = ops(a, b, c, d)
+    scale = o.fmax(o.fmax(o.fabs(a), o.fabs(b)), o.fmax(o.fabs(c), o.fabs(d)))
+    scale = o.where(scale > 0, scale, 1.0)
+    deg = o.fabs(a) <= DEGENERATE_LEAD * scale
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        r1 = qq / np.where(lin, np.nan, a)
-        r2 = c / qq
-        rl = -c / b
-    r1 = np.where(lin, rl, r1)
-    r2 = np.where(lin, np.nan, r2)
-    return np.stack([r1, r2], axis=-1)
+        aa = o.where(deg, 1.0, a)
+        B, C, D = b / aa, c / aa, d / aa
+        # depressed cubic t^3 + p t + q with x = t - B/3
+        p = C - B * B / 3.0
+        q = 2.0 * B**3 / 27.0 - B * C / 3.0 + D
+        disc = (q / 2.0) ** 2 + (p / 3.0) ** 3
+        shift = -B / 3.0
+        # one real root
+        sq = o.sqrt(o.fmax(disc, 0.0))
+        one = o.cbrt(-q / 2.0 + sq) + o.cbrt(-q / 2.0 - sq) + shift
+        # three real roots (disc < 0 implies p < 0)
+        m = 2.0 * o.sqrt(o.fmax(-p / 3.0, 0.0))
+        arg = o.where(m > 0, 3.0 * q / (o.where(m > 0, p, 1.0) * o.where(m > 0, m, 1.0)), 0.0)
+        phi = o.acos(o.fmin(o.fmax(arg, -1.0), 1.0)) / 3.0
+        # The closed form is accurate (relative to its size) only for the real root of largest
+        # magnitude: with |a| small the other roots come out of a cancellation against
+        # shift = -b / 3a and can be wrong by orders of magnitude, or spurious. Take one root
+        # x1, polish it, and deflate: (x - x1)(a x^2 + beta x + gamma), backward
+        # (gamma = -d / x1, beta = -(c + d / x1) / x1) when x1 is the largest root, i.e.
+        # |a x1^3| >= |d|, else forward (beta = b + a x1, gamma = c + beta x1).
+        big3 = key = None
+        for k in range(3):     # the first of the three of largest magnitude (a NaN counts as largest)
+            r = m * o.cos(phi - 2.0 * np.pi * k / 3.0) + shift
+            rk = o.where(o.isnan(r), o.inf, o.fabs(r))
+            if k == 0:
+                big3, key = r, rk
+            else:
+                big3, key = o.where(rk > key, r, big3), o.where(rk > key, rk, key)
+        x1 = o.where(disc < 0, big3, one)
+        for _ in range(2):
+            x1 = _newton(a, b, c, d, x1, o)
+        back = o.land(x1 != 0, o.fabs(a * x1**3) >= o.fabs(d))
+        x1s = o.where(back, x1, 1.0)
+        beta_f = b + a * x1
+        x2, x3 = quadratic_root_pair(a, o.where(back, -(c + d / x1s) / x1s, beta_f),
+                                     o.where(back, -d / x1s, c + beta_f * x1))
+        roots = [x1, x2, x3]
+        for _ in range(2):  # Newton polish on the original polynomial
+            roots = [_newton(a, b, c, d, x, o) for x in roots]
+    if o is _NP and not np.any(deg):
+        return tuple(roots)
+    q1, q2 = quadratic_root_pair(b, c, d)
+    return o.where(deg, q1, roots[0]), o.where(deg, q2, roots[1]), o.where(deg, o.nan, roots[2])
 
 
 def cubic_roots(a, b, c, d):
@@ -117,53 +254,4 @@ def cubic_roots(a, b, c, d):
     leading coefficient falls back to :func:`quadratic_roots`.
     """
     a, b, c, d = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (a, b, c, d)))
-    scale = np.maximum.reduce([np.abs(a), np.abs(b), np.abs(c), np.abs(d)])
-    scale = np.where(scale > 0, scale, 1.0)
-    deg = np.abs(a) <= DEGENERATE_LEAD * scale
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        aa = np.where(deg, 1.0, a)
-        B, C, D = b / aa, c / aa, d / aa
-        # depressed cubic t^3 + p t + q with x = t - B/3
-        p = C - B * B / 3.0
-        q = 2.0 * B**3 / 27.0 - B * C / 3.0 + D
-        disc = (q / 2.0) ** 2 + (p / 3.0) ** 3
-        shift = -B / 3.0
-        # one real root
-        sq = np.sqrt(np.maximum(disc, 0.0))
-        u = np.cbrt(-q / 2.0 + sq)
-        v = np.cbrt(-q / 2.0 - sq)
-        one = u + v + shift
-        # three real roots (disc < 0 implies p < 0)
-        m = 2.0 * np.sqrt(np.maximum(-p / 3.0, 0.0))
-        arg = np.where(m > 0, 3.0 * q / (np.where(m > 0, p, 1.0) * np.where(m > 0, m, 1.0)), 0.0)
-        phi = np.arccos(np.clip(arg, -1.0, 1.0)) / 3.0
-        three = np.stack([m * np.cos(phi - 2.0 * np.pi * k / 3.0) for k in range(3)], axis=-1) + shift[..., None]
-        # The closed form is accurate (relative to its size) only for the real root of largest
-        # magnitude: with |a| small the other roots come out of a cancellation against
-        # shift = -b / 3a and can be wrong by orders of magnitude, or spurious. Take one root
-        # x1, polish it, and deflate: (x - x1)(a x^2 + beta x + gamma), backward
-        # (gamma = -d / x1, beta = -(c + d / x1) / x1) when x1 is the largest root, i.e.
-        # |a x1^3| >= |d|, else forward (beta = b + a x1, gamma = c + beta x1).
-        big3 = np.take_along_axis(three, np.argmax(np.abs(three), axis=-1)[..., None], axis=-1)[..., 0]
-        x1 = np.where(disc < 0, big3, one)
-        for _ in range(2):
-            f = ((a * x1 + b) * x1 + c) * x1 + d
-            fp = (3.0 * a * x1 + 2.0 * b) * x1 + c
-            step = np.where(fp != 0, f / np.where(fp != 0, fp, 1.0), 0.0)
-            x1 = x1 - np.where(np.isfinite(step), step, 0.0)
-        back = (x1 != 0) & (np.abs(a * x1**3) >= np.abs(d))
-        x1s = np.where(back, x1, 1.0)
-        beta_f = b + a * x1
-        rest = quadratic_roots(a, np.where(back, -(c + d / x1s) / x1s, beta_f),
-                               np.where(back, -d / x1s, c + beta_f * x1))
-        roots = np.concatenate([x1[..., None], rest], axis=-1)
-        for _ in range(2):  # Newton polish on the original polynomial
-            f = ((a[..., None] * roots + b[..., None]) * roots + c[..., None]) * roots + d[..., None]
-            fp = (3.0 * a[..., None] * roots + 2.0 * b[..., None]) * roots + c[..., None]
-            step = np.where(np.abs(fp) > 0, f / np.where(fp != 0, fp, 1.0), 0.0)
-            roots = roots - np.where(np.isfinite(step), step, 0.0)
-    if not deg.any():
-        return roots
-    quad = quadratic_roots(b, c, d)
-    quad = np.concatenate([quad, np.full(quad.shape[:-1] + (1,), np.nan)], axis=-1)
-    return np.where(deg[..., None], quad, roots)
+    return np.stack(cubic_root_triple(a, b, c, d), axis=-1)

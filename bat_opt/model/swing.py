@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bat_opt.model.backend import cubic_roots, ops
+from bat_opt.model.backend import _NP as _NP_OPS, cubic_root_triple, ops
 from bat_opt.model.arm import Arm, contact_jacobian_n
 
 
@@ -120,13 +120,74 @@ def _abs_interval(D, delta, limit, T, eps):
     v^2 / delta - (2 T - eps) |v| + 2 D <= 0, i.e. |v| between delta (T' -+ sqrt(T'^2 - 2 D / delta))
     with T' = T - eps / 2 (the lower root written without cancellation); Omega gives |v| <= limit.
     """
+    o = ops(D, delta, limit, T, eps)
     Tp = T - 0.5 * eps
     disc = Tp * Tp - 2.0 * D / delta
-    sq = np.sqrt(np.where(disc >= 0, disc, np.nan))
+    sq = o.sqrt(o.where(disc >= 0, disc, o.nan))
     lo = 2.0 * D / (Tp + sq)
-    cap = 4.0 * D / (eps + np.sqrt(eps * eps + 8.0 * D / delta))   # root of v^2/delta + eps v = 2 D
-    hi = np.minimum(np.minimum(limit, cap), delta * (Tp + sq))
+    cap = 4.0 * D / (eps + o.sqrt(eps * eps + 8.0 * D / delta))   # root of v^2/delta + eps v = 2 D
+    hi = o.fmin(o.fmin(limit, cap), delta * (Tp + sq))
     return lo, hi  # NaN (and so empty) when T'^2 < 2 D / delta
+
+
+#: the pieces velocity_set splits the theta1_dot interval into (two ends and two cubics' roots)
+PIECES = 7
+
+
+def _sorted(values, o):
+    """``values`` sorted ascending (a list; NaN-free): numpy sorts stacked, CasADi by insertion
+    with fmin and fmax, which give the same values."""
+    if o is not _NP_OPS:
+        out = []
+        for v in values:    # insertion: carry the larger value down the sorted list
+            for j in range(len(out)):
+                out[j], v = o.fmin(out[j], v), o.fmax(out[j], v)
+            out.append(v)
+        return out
+    return list(np.moveaxis(np.sort(np.stack(values, axis=-1), axis=-1), -1, 0))
+
+
+def velocity_pieces(arm: Arm, dtheta1, dtheta2, lam1, lam2, budget, eps=(0.0, 0.0)):
+    """:func:`velocity_set` on components (numpy, elementwise, or CasADi): lists of the
+    :data:`PIECES` pieces' (lo, hi, feasible)."""
+    o = ops(dtheta1, dtheta2, lam1, lam2, budget, *arm.phi, *arm.omega, *eps)
+    d1, d2 = arm.phi
+    w1, w2 = arm.omega
+    T = budget
+    s1, s2 = o.sign(dtheta1), o.sign(dtheta2)
+    D1, D2 = o.fabs(dtheta1), o.fabs(dtheta2)
+    l1, l2 = lam1, lam2
+    nan = o.nan
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+        ax, bx = _abs_interval(D1, d1, w1, T, eps[0])
+        ay, by = _abs_interval(D2, d2, w2, T, eps[1])
+        # theta1_dot = s1 |x|; theta2_dot = s2 |y| = lam1 + lam2 theta1_dot
+        x_lo, x_hi = o.where(s1 > 0, ax, -bx), o.where(s1 > 0, bx, -ax)
+        y_lo, y_hi = o.where(s2 > 0, ay, -by), o.where(s2 > 0, by, -ay)
+        u, v = (y_lo - l1) / l2, (y_hi - l1) / l2
+        flat = l2 == 0
+        inside = o.land(y_lo <= l1, l1 <= y_hi)
+        lo0 = o.where(flat, o.where(inside, x_lo, nan), o.fmax(x_lo, o.fmin(u, v)))
+        hi0 = o.where(flat, o.where(inside, x_hi, nan), o.fmin(x_hi, o.fmax(u, v)))
+        empty = o.lnot(lo0 <= hi0)
+        lo0, hi0 = o.where(empty, 0.0, lo0), o.where(empty, 0.0, hi0)
+        e1, e2 = eps
+        cubics = (cubic_root_triple(s2 * l2 / d1, s2 * l1 / d1 + e1 * s1 * s2 * l2,
+                                    2.0 * D1 * s2 * l2 - 4.0 * D2 * s1 + e1 * s1 * s2 * l1, 2.0 * D1 * s2 * l1)
+                  + cubic_root_triple(s1 * l2 * l2 / d2, 2.0 * s1 * l1 * l2 / d2 + e2 * s1 * s2 * l2,
+                                      s1 * l1 * l1 / d2 + 2.0 * D2 * s1 - 4.0 * D1 * s2 * l2 + e2 * s1 * s2 * l1,
+                                      -4.0 * D1 * s2 * l1))
+        pts = [lo0, hi0] + [o.where(o.isfinite(r), o.fmin(o.fmax(r, lo0), hi0), lo0) for r in cubics]
+        pts = _sorted(pts, o)
+        los, his, oks = pts[:-1], pts[1:], []
+        for lo, hi in zip(los, his):
+            x = 0.5 * (lo + hi)
+            y = lam1 + lam2 * x
+            lhs, rhs = timing_bounds(dtheta1, dtheta2, x, y, d1, d2, T, eps)
+            ok = o.land(o.land(o.land(x * dtheta1 > 0, y * dtheta2 > 0), o.land(o.fabs(x) <= w1, o.fabs(y) <= w2)),
+                        o.land(o.land(lhs <= rhs, hi > lo), o.lnot(empty)))
+            oks.append(ok)
+    return los, his, oks
 
 
 def velocity_set(arm: Arm, dtheta1, dtheta2, lam1, lam2, budget, eps=(0.0, 0.0)):
@@ -140,67 +201,54 @@ def velocity_set(arm: Arm, dtheta1, dtheta2, lam1, lam2, budget, eps=(0.0, 0.0))
     |theta1_dot| / delta1 <= 4 r2 - 2 r1 and |theta2_dot| / delta2 + 2 r2 <= 4 r1, are cubics in
     theta1_dot once multiplied by |theta1_dot theta2_dot| > 0 (footnote 4); their real roots
     split the interval into pieces on which every inequality keeps its truth value, and each
-    piece is tested once at its midpoint. Returns (lo, hi, feasible) of shape (..., 7).
+    piece is tested once at its midpoint. Returns (lo, hi, feasible) of shape (..., 7)
+    (:func:`velocity_pieces` on components).
     """
-    d1, d2 = arm.phi
-    w1, w2 = arm.omega
     dtheta1, dtheta2, lam1, lam2 = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (dtheta1, dtheta2, lam1, lam2)))
     T = np.broadcast_to(np.asarray(budget, dtype=float), lam1.shape)
-    s1, s2 = np.sign(dtheta1), np.sign(dtheta2)
-    D1, D2 = np.abs(dtheta1), np.abs(dtheta2)
-    l1, l2 = lam1, lam2
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        ax, bx = _abs_interval(D1, d1, w1, T, eps[0])
-        ay, by = _abs_interval(D2, d2, w2, T, eps[1])
-        # theta1_dot = s1 |x|; theta2_dot = s2 |y| = lam1 + lam2 theta1_dot
-        x_lo, x_hi = np.where(s1 > 0, ax, -bx), np.where(s1 > 0, bx, -ax)
-        y_lo, y_hi = np.where(s2 > 0, ay, -by), np.where(s2 > 0, by, -ay)
-        u, v = (y_lo - l1) / l2, (y_hi - l1) / l2
-        flat = l2 == 0
-        inside = (y_lo <= l1) & (l1 <= y_hi)
-        lo0 = np.where(flat, np.where(inside, x_lo, np.nan), np.maximum(x_lo, np.minimum(u, v)))
-        hi0 = np.where(flat, np.where(inside, x_hi, np.nan), np.minimum(x_hi, np.maximum(u, v)))
-        empty = ~(lo0 <= hi0)
-        lo0, hi0 = np.where(empty, 0.0, lo0), np.where(empty, 0.0, hi0)
-    e1, e2 = eps
-    cubics = cubic_roots(
-        np.stack([s2 * l2 / d1, s1 * l2 * l2 / d2]),
-        np.stack([s2 * l1 / d1 + e1 * s1 * s2 * l2, 2.0 * s1 * l1 * l2 / d2 + e2 * s1 * s2 * l2]),
-        np.stack([2.0 * D1 * s2 * l2 - 4.0 * D2 * s1 + e1 * s1 * s2 * l1,
-                  s1 * l1 * l1 / d2 + 2.0 * D2 * s1 - 4.0 * D1 * s2 * l2 + e2 * s1 * s2 * l1]),
-        np.stack([2.0 * D1 * s2 * l1, -4.0 * D1 * s2 * l1]),
-    )
-    pts = np.concatenate([lo0[..., None], hi0[..., None], cubics[0], cubics[1]], axis=-1)
-    pts = np.where(np.isfinite(pts), np.clip(pts, lo0[..., None], hi0[..., None]), lo0[..., None])
-    pts = np.sort(pts, axis=-1)
-    lo, hi = pts[..., :-1], pts[..., 1:]
-    x = 0.5 * (lo + hi)
-    y = lam1[..., None] + lam2[..., None] * x
-    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
-        lhs, rhs = timing_bounds(dtheta1[..., None], dtheta2[..., None], x, y, d1, d2, T[..., None], eps)
-        ok = ((x * dtheta1[..., None] > 0) & (y * dtheta2[..., None] > 0) & (np.abs(x) <= w1)
-              & (np.abs(y) <= w2) & (lhs <= rhs) & (hi > lo) & ~empty[..., None])
-    return lo, hi, ok
+    return tuple(np.stack(part, axis=-1) for part in velocity_pieces(arm, dtheta1, dtheta2, lam1, lam2, T, eps))
+
+
+def closest_piece(los, his, oks, target):
+    """:func:`closest_feasible` on the lists of pieces of :func:`velocity_pieces` (numpy,
+    elementwise, or CasADi): (best, eta_a, eta_b)."""
+    o = ops(target, *los, *his)
+    xs, keys = [], []
+    for lo, hi, ok in zip(los, his, oks):
+        x = o.fmin(o.fmax(target, lo), hi)
+        dist = o.where(ok, o.fabs(x - target), o.inf)
+        xs.append(x)
+        keys.append(o.where(o.isnan(dist), -o.inf, dist))   # argmin's order: a NaN is least
+    j, xj, kj = 0.0, xs[0], keys[0]
+    for k in range(1, len(xs)):     # the first piece of least distance
+        better = keys[k] < kj
+        j, xj, kj = o.where(better, float(k), j), o.where(better, xs[k], xj), o.where(better, keys[k], kj)
+    best = o.where(o.isfinite(kj), xj, o.nan)
+    # grow the chosen piece over adjacent feasible pieces (zero-length pieces at repeated
+    # breakpoints do not interrupt a run)
+    okz = [o.lor(ok, hi <= lo) for lo, hi, ok in zip(los, his, oks)]
+    run = [0.0]
+    for k in range(1, len(okz)):
+        run.append(run[-1] + o.where(o.land(okz[k], okz[k - 1]), 0.0, 1.0))
+    run_j = run[0]
+    for k in range(1, len(run)):
+        run_j = o.where(j == k, run[k], run_j)
+    lo_min, hi_max = o.inf, -o.inf
+    for k in range(len(run)):
+        same = o.land(run[k] == run_j, oks[k])
+        lo_min = o.fmin(lo_min, o.where(same, los[k], o.inf))
+        hi_max = o.fmax(hi_max, o.where(same, his[k], -o.inf))
+    missing = o.isnan(best)
+    return best, o.where(missing, o.nan, lo_min), o.where(missing, o.nan, hi_max)
 
 
 def closest_feasible(lo, hi, ok, target):
     """The feasible theta1_dot [rad/s] nearest ``target`` (for a convex E: the minimiser when
     target = eta_c) and the bounds [eta_a, eta_b] of the feasible piece that holds it, from the
-    pieces (lo, hi, ok) of :func:`velocity_set`.
+    pieces (lo, hi, ok) of :func:`velocity_set` (numpy; :func:`closest_piece` on components).
 
     Adjacent feasible pieces are one interval; NaN where nothing is feasible.
     """
-    target = np.asarray(target, dtype=float)[..., None]
-    x = np.clip(target, lo, hi)
-    dist = np.where(ok, np.abs(x - target), np.inf)
-    j = np.argmin(dist, axis=-1)
-    take = lambda arr: np.take_along_axis(arr, j[..., None], axis=-1)[..., 0]
-    best = np.where(np.isfinite(take(dist)), take(x), np.nan)
-    # grow the chosen piece over adjacent feasible pieces (zero-length pieces at repeated
-    # breakpoints do not interrupt a run)
-    okz = ok | (hi <= lo)
-    run_id = np.cumsum(np.concatenate([np.ones_like(ok[..., :1]), ~(okz[..., 1:] & okz[..., :-1])], axis=-1), axis=-1)
-    same = (run_id == take(run_id)[..., None]) & ok
-    eta_a = np.where(np.isnan(best), np.nan, np.min(np.where(same, lo, np.inf), axis=-1))
-    eta_b = np.where(np.isnan(best), np.nan, np.max(np.where(same, hi, -np.inf), axis=-1))
-    return best, eta_a, eta_b
+    target = np.broadcast_to(np.asarray(target, dtype=float), lo.shape[:-1])
+    split = lambda arr: list(np.moveaxis(arr, -1, 0))
+    return closest_piece(split(lo), split(hi), split(ok), target)
