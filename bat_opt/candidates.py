@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bat_opt.kernels import INPUTS as KERNEL_INPUTS, parameters as kernel_parameters, velocity_kernel
 from bat_opt.model import arm as arm_model
 from bat_opt.model.braking import braking_end
 from bat_opt.model.friction import NLP_MODES, Mode, arm_inverse_mass, body_inverse_mass, frictional_impact
@@ -158,11 +159,7 @@ def evaluate(problem: Problem, times, branches=None, velocities: bool = True) ->
 
     S = len(th1)
     if velocities and S:
-        q0 = P.task.initial_pose
-        budget = P.swing_budget(times[sti])
-        lo, hi, ok = velocity_set(arm, th1 - q0[0], th2 - q0[1], lam1, lam2, budget, P.swing_eps)
-        ec = arm_model.eta_c(arm, th2, lam1, lam2, P.model.energy)
-        xd, ea, eb = closest_feasible(lo, hi, ok, ec)
+        xd, ea, eb, ec = _velocity_step(P, th1, th2, lam1, lam2, P.swing_budget(times[sti]))
     else:
         xd = ea = eb = ec = np.full(S, np.nan)
     if velocities:
@@ -179,6 +176,24 @@ def evaluate(problem: Problem, times, branches=None, velocities: bool = True) ->
     states = States(times, removed, K, sti, bidx, cj, rj, spx, spy, snx, sny, srx, sry, ss, th1, th2, a,
                     sc, stf, v_bn, lam1, lam2, xd, ea, eb, ec)
     return states
+
+
+def _velocity_step(P, th1, th2, lam1, lam2, budget):
+    """(theta1_dot, eta_a, eta_b, eta_c) of each pose's line (25): the feasible set of (26), (31)
+    and Omega (bat_opt.model.swing.velocity_set), E's minimiser eta_c on the line and the feasible
+    rate nearest it. The compiled kernel of these functions (bat_opt.kernels) where there is one,
+    else numpy."""
+    q0 = P.task.initial_pose
+    kernel = velocity_kernel(P.model.energy)
+    if kernel is not None:
+        rows = np.empty((len(th1), len(KERNEL_INPUTS)))
+        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5] = \
+            th1 - q0[0], th2 - q0[1], lam1, lam2, budget, th2
+        out = kernel(rows, kernel_parameters(P.arm, P.swing_eps))
+        return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
+    lo, hi, ok = velocity_set(P.arm, th1 - q0[0], th2 - q0[1], lam1, lam2, budget, P.swing_eps)
+    ec = arm_model.eta_c(P.arm, th2, lam1, lam2, P.model.energy)
+    return (*closest_feasible(lo, hi, ok, ec), ec)
 
 
 #: flight times sampled along the target's curve for the impact modes with a slip change: a coarse

@@ -1,0 +1,143 @@
+"""The compiled velocity step (bat_opt.kernels): C generated from the model's own functions,
+against the numpy path and against the brute force of the paper's inequalities; its cache, its
+switch and its fall-back without a compiler."""
+
+from __future__ import annotations
+
+import stat
+from dataclasses import replace
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from bat_opt import default_problem, kernels, load_problem, solve
+from bat_opt.candidates import evaluate, scan_times
+from bat_opt.model.arm import Arm, eta_c
+from bat_opt.model.swing import closest_feasible, velocity_set
+
+from conftest import ARM, EXAMPLES
+from test_properties import EPS, _brute_margin, cross_cases, fl, prop, uniform_cases
+
+
+@pytest.fixture
+def fresh_cache(tmp_path, monkeypatch):
+    """An empty kernel cache directory, and no kernel loaded in this process."""
+    monkeypatch.setenv("BAT_OPT_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.delenv(kernels.ENV, raising=False)
+    kernels._load.cache_clear()
+    yield tmp_path / "cache"
+    kernels._load.cache_clear()
+
+
+def _numpy_step(arm, dt1, dt2, lam1, lam2, T, eps, theta2, model):
+    lo, hi, ok = velocity_set(arm, dt1, dt2, lam1, lam2, T, eps)
+    ec = eta_c(arm, theta2, lam1, lam2, model)
+    return (*closest_feasible(lo, hi, ok, ec), ec)
+
+
+def _same(a, b, tol=1e-12):
+    """Equal NaN patterns, and the finite values within tol relative."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    if not np.array_equal(np.isnan(a), np.isnan(b)):
+        return False
+    f = ~np.isnan(a)
+    return bool(np.all(np.abs(a[f] - b[f]) <= tol * np.maximum(1.0, np.abs(b[f]))))
+
+
+@prop(300)
+@given(case=st.one_of(uniform_cases, cross_cases()), eps=st.sampled_from(EPS), theta2=fl(-0.9, 3.1),
+       model=st.sampled_from(["rigid", "paper"]))
+def test_kernel_rate_is_the_numpy_rate_and_feasible_by_brute_force(case, eps, theta2, model):
+    """The kernel's (theta1_dot, eta_a, eta_b, eta_c) on one state against the numpy path of the
+    same functions, and its rate against the brute force of (26)-(31) (test_properties'
+    _brute_margin, written from the paper's inequalities). Bugs caught: a library of the other
+    energy model (checked: eta_c from "rigid" for both fails here), a rate outside the feasible
+    set. (C's fmax ignoring a NaN, numpy_semantics' reason, changed no result here or below when
+    tried: the pieces' midpoint test rejects what an empty interval lets through.)"""
+    dt1, dt2, lam1, lam2, T = case
+    k = kernels.velocity_kernel(model)
+    assert k is not None, kernels.last_failure
+    got = k(np.array([[dt1, dt2, lam1, lam2, T, theta2]]), kernels.parameters(ARM, eps))[0]
+    want = _numpy_step(ARM, np.array([dt1]), np.array([dt2]), np.array([lam1]), np.array([lam2]),
+                       np.array([T]), eps, np.array([theta2]), model)
+    for g, w in zip(got, want):
+        assert _same([g], w), (got, want)
+    if np.isfinite(got[0]):
+        m, h = _brute_margin(got[0], dt1, dt2, lam1, lam2, T, eps)
+        assert m[0] >= -h, (got, m, h)     # never a rate the brute force proves infeasible
+        assert got[1] <= got[0] <= got[2]
+
+
+def _states(P):
+    """The candidates over the whole scan (every second hit time)."""
+    times, _ = scan_times(P)
+    return evaluate(P, times[::2]) if times is not None and len(times) else None
+
+
+@pytest.mark.parametrize("name", ["fig5_6_ellipse", "fig7_polygon", "fig8a_pingpong", "fig8b_hexagon"])
+def test_candidates_with_the_kernel_are_those_of_numpy(name, monkeypatch):
+    """evaluate with the kernel and with BAT_OPT_KERNELS=0 on the paper's examples, also for an arm
+    with other Omega, Phi and jerk limits: the same states with the same rates (to 1e-12).
+    Bugs caught (each tried): the kernel reading another arm's limits (Phi_2 read as Phi_1), rows
+    read with the output's stride, the budget or the start pose taken from the wrong state."""
+    P = load_problem(EXAMPLES / f"{name}.toml")
+    other = replace(P, arm=replace(P.arm, omega=(1.1, 4.2), phi=(6.5, 45.0), jerk=(300.0, 2000.0)))
+    for prob in (P, other):
+        with_kernel = _states(prob)
+        monkeypatch.setenv(kernels.ENV, "0")
+        without = _states(prob)
+        monkeypatch.delenv(kernels.ENV)
+        assert with_kernel is not None and len(with_kernel.theta1) > 0
+        assert with_kernel.feasible.sum() > 0 or prob is other
+        for f in ("theta1_dot", "eta_a", "eta_b", "eta_c"):
+            assert _same(getattr(with_kernel, f), getattr(without, f)), f
+
+
+def test_kernel_is_compiled_once_and_loaded_from_the_cache(fresh_cache, monkeypatch):
+    """Bugs caught: a kernel compiled on every process (no cache), a library not found again, or a
+    cache entry that does not say what it was built from (two energy models sharing one)."""
+    assert kernels.velocity_kernel("rigid") is not None, kernels.last_failure
+    assert kernels.velocity_kernel("paper") is not None, kernels.last_failure
+    libs = sorted(fresh_cache.glob("bat_opt_velocity_*.so"))
+    assert len(libs) == 2 and {p.name.split("_")[3] for p in libs} == {"rigid", "paper"}
+    kernels._load.cache_clear()
+    monkeypatch.setenv("CC", "/nonexistent/cc")      # no compiler now: the cached library must load
+    assert kernels.velocity_kernel("rigid") is not None and kernels.last_failure == ""
+    assert sorted(fresh_cache.glob("bat_opt_velocity_*.so")) == libs
+
+
+def test_no_compiler_falls_back_to_numpy(fresh_cache, monkeypatch):
+    """CC names a missing program and the cache is empty: no kernel, a reason, and the plan numpy
+    gives. Bug caught: a crash or a failed plan on a machine without a C compiler."""
+    monkeypatch.setenv(kernels.ENV, "0")
+    reference = solve(default_problem(), "discretised", hit_time=0.38)
+    monkeypatch.delenv(kernels.ENV)
+    monkeypatch.setenv("CC", "/nonexistent/cc")
+    assert kernels.velocity_kernel("rigid") is None
+    assert "CC='/nonexistent/cc' is not an executable" in kernels.last_failure
+    r = solve(default_problem(), "discretised", hit_time=0.38)
+    assert r.ok and r.energy == reference.energy and r.theta_dot == reference.theta_dot
+    assert not list(fresh_cache.glob("*.so"))
+
+
+def test_a_failing_compile_falls_back(fresh_cache, monkeypatch, tmp_path):
+    """A compiler that exits 1: no library kept, the numpy path runs. Bug caught: a half-written
+    library in the cache, loaded by the next run."""
+    fake = tmp_path / "badcc"
+    fake.write_text("#!/bin/sh\necho broken >&2\nexit 1\n")
+    fake.chmod(fake.stat().st_mode | stat.S_IEXEC)
+    monkeypatch.setenv("CC", str(fake))
+    assert kernels.velocity_kernel("rigid") is None and "failed: broken" in kernels.last_failure
+    assert solve(default_problem(), "discretised", hit_time=0.38).ok
+    assert not list(fresh_cache.glob("*.so"))
+
+
+def test_switched_off(monkeypatch):
+    """BAT_OPT_KERNELS=0: no kernel, whatever the cache holds. Bug caught: a switch that does not
+    switch (the benchmarks' numpy rows would time the kernel)."""
+    monkeypatch.setenv(kernels.ENV, "0")
+    assert kernels.velocity_kernel("rigid") is None
+    monkeypatch.setenv(kernels.ENV, "1")
+    assert kernels.velocity_kernel("rigid") is not None
