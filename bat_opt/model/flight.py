@@ -108,21 +108,19 @@ def reach_window(flight, radius: float, horizon: float = 10.0, dt: float = REACH
     if first is None:
         return None
 
-    def is_inside(tm):
-        xm, ym = flight.at(tm)[:2]
-        return bool(np.hypot(xm, ym) <= radius)
-
-    def refine(lo, hi, inside_at_hi):
-        for _ in range(REACH_BISECTIONS):
-            mid = 0.5 * (lo + hi)
-            if is_inside(mid) == inside_at_hi:
-                hi = mid
-            else:
-                lo = mid
-        return hi if inside_at_hi else lo
-
-    t_in = 0.0 if first == 0 else refine(dt * (first - 1), dt * first, True)
-    t_out = dt * last if last == n_samples - 1 else refine(dt * last, dt * (last + 1), False)
+    # both ends bisected at once (one flight evaluation per step for the two): the entry's bracket
+    # keeps its upper end inside the disc, the exit's its lower end
+    ends = [(dt * (first - 1), dt * first, True)] if first != 0 else []
+    ends += [(dt * last, dt * (last + 1), False)] if last != n_samples - 1 else []
+    lo, hi, inside_at_hi = (np.array(v) for v in zip(*ends)) if ends else (np.empty(0),) * 3
+    for _ in range(REACH_BISECTIONS if ends else 0):
+        mid = 0.5 * (lo + hi)
+        xm, ym = flight.at(mid)[:2]
+        up = (np.hypot(xm, ym) <= radius) == inside_at_hi
+        lo, hi = np.where(up, lo, mid), np.where(up, mid, hi)
+    refined = iter(np.where(inside_at_hi, hi, lo))
+    t_in = 0.0 if first == 0 else next(refined)
+    t_out = dt * last if last == n_samples - 1 else next(refined)
     return float(t_in), float(t_out)
 
 
