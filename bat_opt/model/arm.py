@@ -141,6 +141,38 @@ def ik_residuals(arm: Arm, theta1, theta2, px, py, nx, ny):
     return dot(nx, ny, c12, s12), dot(nx, ny, rx, ry), dot(c12, s12, rx, ry)
 
 
+#: why a configuration of :func:`ik_configurations` does not exist (0: it does), in the order
+#: the conditions are applied
+IK_FAILURES = {1: "reach", 2: "theta1_range", 3: "bat_length", 4: "theta2_range"}
+
+
+def ik_configurations(arm: Arm, px, py, nx, ny, theta2_lo, theta2_hi):
+    """Both arm configurations (20) touching contact p with normal n, on components (numpy,
+    elementwise, or CasADi): for the signs +1 and -1 of (20), (theta1 [rad], theta2 [rad], a [m],
+    code), NaN where the configuration does not exist and ``code`` the first condition it fails
+    (:data:`IK_FAILURES`; 0 where it exists). Arguments as in :func:`inverse_kinematics`."""
+    o = ops(px, py, nx, ny, theta2_lo, theta2_hi, arm.l1)
+    alpha = o.atan2(ny, nx)
+    cosb = (nx * px + ny * py) / arm.l1
+    reach_ok = o.fabs(cosb) <= 1.0
+    beta = o.acos(o.fmin(o.fmax(cosb, -1.0), 1.0))
+    out = []
+    for sign in (1.0, -1.0):
+        theta1 = wrap_into(alpha + sign * beta, *arm.theta1_range)
+        theta1_ok = o.land(reach_ok, o.lnot(o.isnan(theta1)))
+        t1 = o.where(theta1_ok, theta1, 0.0)
+        # (18): l2_hat points from J2 to p, and a = |p - J2| (p - J2 is perpendicular to n by (17))
+        rx, ry = px - arm.l1 * o.cos(t1), py - arm.l1 * o.sin(t1)
+        a = o.hypot(rx, ry)
+        bat_ok = o.land(theta1_ok, o.land(a > arm.l2, a <= arm.l2 + arm.lb))
+        # (21), written as the polar angle of l2_hat relative to l1_hat
+        theta2 = wrap_into(o.atan2(ry, rx) - t1, theta2_lo, theta2_hi)
+        ok = o.land(bat_ok, o.lnot(o.isnan(theta2)))
+        code = o.where(reach_ok, o.where(theta1_ok, o.where(bat_ok, o.where(ok, 0.0, 4.0), 3.0), 2.0), 1.0)
+        out.append((o.where(ok, t1, o.nan), o.where(ok, theta2, o.nan), o.where(ok, a, o.nan), code))
+    return tuple(out)
+
+
 def inverse_kinematics(arm: Arm, px, py, nx, ny, theta2_lo, theta2_hi):
     """Both arm configurations (20) touching contact p with normal n (numpy, vectorised).
 
@@ -149,33 +181,18 @@ def inverse_kinematics(arm: Arm, px, py, nx, ny, theta2_lo, theta2_hi):
     [rad] and a [m], each of shape (..., 2) for the two signs of (20), with NaN where a
     configuration violates (19), leaves Theta_1 or [theta2_lo, theta2_hi], or misses the bat
     (18). Also returns a dict of boolean masks (..., 2) saying which condition failed first
-    ("reach", "theta1_range", "bat_length", "theta2_range").
+    ("reach", "theta1_range", "bat_length", "theta2_range"); :func:`ik_configurations` on
+    components.
     """
-    px, py, nx, ny = (np.asarray(v, dtype=float)[..., None] for v in (px, py, nx, ny))
-    alpha = np.arctan2(ny, nx)
-    cosb = (nx * px + ny * py) / arm.l1
-    reach_ok = np.abs(cosb) <= 1.0
-    beta = np.arccos(np.clip(cosb, -1.0, 1.0))
-    sign = np.array([1.0, -1.0])
-    theta1 = wrap_into(alpha + sign * beta, *arm.theta1_range)
-    theta1_ok = reach_ok & ~np.isnan(theta1)
-    t1 = np.where(theta1_ok, theta1, 0.0)
-    # (18): l2_hat points from J2 to p, and a = |p - J2| (p - J2 is perpendicular to n by (17))
-    rx, ry = px - arm.l1 * np.cos(t1), py - arm.l1 * np.sin(t1)
-    a = np.hypot(rx, ry)
-    bat_ok = theta1_ok & (a > arm.l2) & (a <= arm.l2 + arm.lb)
-    # (21), written as the polar angle of l2_hat relative to l1_hat
-    theta2 = wrap_into(np.arctan2(ry, rx) - t1, theta2_lo, theta2_hi)
-    theta2_ok = bat_ok & ~np.isnan(theta2)
-    ok = theta2_ok
-    masks = {
-        "reach": ~reach_ok,
-        "theta1_range": reach_ok & ~theta1_ok,
-        "bat_length": theta1_ok & ~bat_ok,
-        "theta2_range": bat_ok & ~theta2_ok,
-    }
-    nan = np.nan
-    return np.where(ok, t1, nan), np.where(ok, theta2, nan), np.where(ok, a, nan), masks
+    px, py, nx, ny = (np.asarray(v, dtype=float) for v in (px, py, nx, ny))
+    configs = ik_configurations(arm, px, py, nx, ny, theta2_lo, theta2_hi)
+    theta1, theta2, a, code = (np.stack([c[k] for c in configs], axis=-1) for k in range(4))
+    return theta1, theta2, a, ik_masks(code)
+
+
+def ik_masks(code) -> dict:
+    """The masks of :func:`inverse_kinematics` from the codes of :func:`ik_configurations`."""
+    return {name: code == k for k, name in IK_FAILURES.items()}
 
 
 # --- energy, Sec. III-E ----------------------------------------------------------------------

@@ -8,8 +8,6 @@ branches differ between the two; :func:`ops` picks the right set from the argume
 
 from __future__ import annotations
 
-import contextlib
-
 import numpy as np
 
 from bat_opt.model.constants import DEGENERATE_LEAD
@@ -23,6 +21,8 @@ class _NumpyOps:
     atan2 = staticmethod(np.arctan2)
     acos = staticmethod(np.arccos)
     fabs = staticmethod(np.abs)
+    hypot = staticmethod(np.hypot)
+    mod = staticmethod(np.mod)
     fmax = staticmethod(np.maximum)
     fmin = staticmethod(np.minimum)
     sign = staticmethod(np.sign)
@@ -45,12 +45,19 @@ class _CasadiOps:
         import casadi as ca
 
         self.sin, self.cos, self.sqrt = ca.sin, ca.cos, ca.sqrt
-        self.atan2, self.acos, self.fabs = ca.atan2, ca.acos, ca.fabs
+        self.atan2, self.acos, self.fabs, self.hypot = ca.atan2, ca.acos, ca.fabs, ca.hypot
         self.fmax, self.fmin = ca.fmax, ca.fmin
         self.sign, self.copysign = ca.sign, ca.copysign
         self.land, self.lor, self.lnot = ca.logic_and, ca.logic_or, ca.logic_not
         self.where = ca.if_else
         self.nan, self.inf = float("nan"), float("inf")
+
+    def mod(self, x, b):
+        """numpy.mod (the sign of b; here b > 0) from C's fmod (the sign of x), as numpy computes it."""
+        import casadi as ca
+
+        m = ca.fmod(x, b)
+        return ca.if_else(m < 0, m + b, m)
 
     def cbrt(self, x):
         """The real cube root (CasADi has no cbrt): sign(x) |x|^(1/3)."""
@@ -66,54 +73,19 @@ class _CasadiOps:
         return self.lnot(self.fabs(x) <= self.inf)
 
 
-class _CasadiNumpyOps(_CasadiOps):
-    """CasADi operations that keep numpy's NaN semantics where C's differ: fmax and fmin
-    propagate a NaN (C's fmax(NaN, 1) is 1, numpy.maximum's NaN). For code generated from the
-    numpy planners' functions (:func:`numpy_semantics`), never for an NLP's expressions."""
-
-    def fmax(self, a, b):
-        import casadi as ca
-
-        return ca.if_else(self.land(self.fabs(a) <= self.inf, self.fabs(b) <= self.inf), ca.fmax(a, b), a + b)
-
-    def fmin(self, a, b):
-        import casadi as ca
-
-        return ca.if_else(self.land(self.fabs(a) <= self.inf, self.fabs(b) <= self.inf), ca.fmin(a, b), a + b)
-
-
 _NP = _NumpyOps()
 _CA = None
-_CA_NUMPY = None
-#: whether ops() gives CasADi symbols numpy's semantics (:func:`numpy_semantics`)
-_numpy_semantics = False
 
 
 def ops(*args):
     """The numpy operations, or the CasADi ones if any argument is a CasADi type."""
-    global _CA, _CA_NUMPY
+    global _CA
     for a in args:
         if type(a).__module__.startswith("casadi"):
-            if _numpy_semantics:
-                if _CA_NUMPY is None:
-                    _CA_NUMPY = _CasadiNumpyOps()
-                return _CA_NUMPY
             if _CA is None:
                 _CA = _CasadiOps()
             return _CA
     return _NP
-
-
-@contextlib.contextmanager
-def numpy_semantics():
-    """Within the block, CasADi symbols get :class:`_CasadiNumpyOps`: for generating C code that
-    computes what the numpy path computes (bat_opt.kernels), NaN propagation included."""
-    global _numpy_semantics
-    old, _numpy_semantics = _numpy_semantics, True
-    try:
-        yield
-    finally:
-        _numpy_semantics = old
 
 
 def cross(ax, ay, bx, by):
@@ -140,12 +112,14 @@ def rotate(angle, vx, vy):
 
 def wrap_into(angle, lo, hi):
     """The representative of ``angle`` [rad] modulo 2 pi in [lo, hi] [rad], or NaN if there is
-    none (numpy, elementwise).
+    none (elementwise; numpy or CasADi).
 
     Joint ranges are shorter than 2 pi, so the representative is unique when it exists.
     """
-    a = lo + np.mod(np.asarray(angle, dtype=float) - lo, 2.0 * np.pi)
-    return np.where(a <= hi, a, np.nan)
+    o = ops(angle, lo, hi)
+    angle = np.asarray(angle, dtype=float) if o is _NP else angle
+    a = lo + o.mod(angle - lo, 2.0 * np.pi)
+    return o.where(a <= hi, a, o.nan)
 
 
 # --- real roots, elementwise ---------------------------------------------------------------
