@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bat_opt.kernels import INPUTS as KERNEL_INPUTS, parameters as kernel_parameters, velocity_kernel
+from bat_opt.kernels import INPUTS as KERNEL_INPUTS, ik_kernel, ik_parameters, parameters as kernel_parameters, velocity_kernel
 from bat_opt.model import arm as arm_model
 from bat_opt.model.braking import braking_end
 from bat_opt.model.friction import NLP_MODES, Mode, arm_inverse_mass, body_inverse_mass, frictional_impact
@@ -207,8 +207,14 @@ def _poses(P, branches, removed, ti, T, cpx, cpy, cnx, cny):
     """Both configurations (20) of each contact in each Theta_2 branch: (contact index, branch
     index, configuration, theta1, theta2, a) of the poses that exist, with the removals counted."""
     parts = []
+    kernel = ik_kernel()
     for bi, b in enumerate(branches):
-        th1, th2, a, masks = arm_model.inverse_kinematics(P.arm, cpx, cpy, cnx, cny, *P.arm.theta2_limits(b))
+        if kernel is None:
+            th1, th2, a, masks = arm_model.inverse_kinematics(P.arm, cpx, cpy, cnx, cny, *P.arm.theta2_limits(b))
+        else:   # the same, compiled (bat_opt.kernels)
+            out = kernel(np.column_stack([cpx, cpy, cnx, cny]), ik_parameters(P.arm, P.arm.theta2_limits(b)))
+            th1, th2, a, code = (out[:, 2 * k:2 * k + 2] for k in range(4))
+            masks = arm_model.ik_masks(code)
         for name, key in (("Theta_1", "theta1_range"), ("(18) bat length", "bat_length"), ("Theta_2", "theta2_range")):
             _count(removed, name, masks[key], ti, T)
         mi, ci = np.nonzero(np.isfinite(th1))

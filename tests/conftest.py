@@ -49,6 +49,14 @@ def write(tmp_path, text, name="p.toml"):
 
 
 @pytest.fixture
+def numpy_path(monkeypatch):
+    """The candidates computed by numpy, without the compiled kernels (BAT_OPT_KERNELS=0): for
+    values pinned to the last digit from commits before the kernels, whose C math library differs
+    from numpy's own arccos, arctan2 and hypot in the last bit (bat_opt.kernels)."""
+    monkeypatch.setenv("BAT_OPT_KERNELS", "0")
+
+
+@pytest.fixture
 def run(capsys):
     """``run(*argv)``: the command line in-process, (exit code, stdout, stderr)."""
     return lambda *argv: run_cli(capsys, *argv)

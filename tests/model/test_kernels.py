@@ -14,11 +14,14 @@ from hypothesis import strategies as st
 
 from bat_opt import default_problem, kernels, load_problem, solve
 from bat_opt.candidates import evaluate, scan_times
-from bat_opt.model.arm import Arm, eta_c
+from bat_opt.model.arm import IK_FAILURES, Arm, eta_c, ik_residuals, inverse_kinematics
 from bat_opt.model.swing import closest_feasible, velocity_set
 
 from conftest import ARM, EXAMPLES
 from test_properties import EPS, _brute_margin, cross_cases, fl, prop, uniform_cases
+
+
+CODES = {name: k for k, name in IK_FAILURES.items()}
 
 
 @pytest.fixture
@@ -54,8 +57,7 @@ def test_kernel_rate_is_the_numpy_rate_and_feasible_by_brute_force(case, eps, th
     same functions, and its rate against the brute force of (26)-(31) (test_properties'
     _brute_margin, written from the paper's inequalities). Bugs caught: a library of the other
     energy model (checked: eta_c from "rigid" for both fails here), a rate outside the feasible
-    set. (C's fmax ignoring a NaN, numpy_semantics' reason, changed no result here or below when
-    tried: the pieces' midpoint test rejects what an empty interval lets through.)"""
+    set."""
     dt1, dt2, lam1, lam2, T = case
     k = kernels.velocity_kernel(model)
     assert k is not None, kernels.last_failure
@@ -68,6 +70,41 @@ def test_kernel_rate_is_the_numpy_rate_and_feasible_by_brute_force(case, eps, th
         m, h = _brute_margin(got[0], dt1, dt2, lam1, lam2, T, eps)
         assert m[0] >= -h, (got, m, h)     # never a rate the brute force proves infeasible
         assert got[1] <= got[0] <= got[2]
+
+
+def test_ik_kernel_is_the_numpy_ik_and_touches_the_contact():
+    """The IK kernel on 20000 seeded contacts (points over the reach disc and beyond, unit normals of
+    every direction; both branches of Theta_2): the same failure codes as the numpy path, the same
+    poses to 1e-12, and every pose it returns touches its contact by forward kinematics
+    (ik_residuals: n^T l2_hat = 0 (16), n^T (p - J2) = 0 (17), a = |p - J2| on the bat (18)).
+    Bugs caught: outputs read in the wrong order (theta1 for theta2, the configurations swapped),
+    numpy's mod replaced by C's fmod (a negative angle wrapped out of its range), a branch's
+    Theta_2 not passed."""
+    k = kernels.ik_kernel()
+    assert k is not None, kernels.last_failure
+    rng = np.random.default_rng(5)
+    n = 20000
+    r, ang, nang = rng.uniform(0, 1.3, n), rng.uniform(-np.pi, np.pi, n), rng.uniform(-np.pi, np.pi, n)
+    px, py, nx, ny = r * np.cos(ang), r * np.sin(ang), np.cos(nang), np.sin(nang)
+    found = 0
+    for branch in ("standard", "mirrored"):
+        lims = ARM.theta2_limits(branch)
+        out = k(np.column_stack([px, py, nx, ny]), kernels.ik_parameters(ARM, lims))
+        th1, th2, a, masks = inverse_kinematics(ARM, px, py, nx, ny, *lims)
+        kth1, kth2, ka, code = (out[:, 2 * j:2 * j + 2] for j in range(4))
+        for name, m in masks.items():
+            assert np.array_equal(m, code == CODES[name]), name
+        for got, want in ((kth1, th1), (kth2, th2), (ka, a)):
+            assert _same(got, want)
+        ok = np.isfinite(kth1)
+        found += ok.sum()
+        res = ik_residuals(ARM, kth1[ok], kth2[ok], np.repeat(px[:, None], 2, 1)[ok], np.repeat(py[:, None], 2, 1)[ok],
+                           np.repeat(nx[:, None], 2, 1)[ok], np.repeat(ny[:, None], 2, 1)[ok])
+        assert np.max(np.abs(res[0])) < 1e-9 and np.max(np.abs(res[1])) < 1e-9
+        assert np.allclose(res[2], ka[ok], atol=1e-9) and np.all((ka[ok] > ARM.l2) & (ka[ok] <= ARM.l2 + ARM.lb))
+        assert np.all((kth1[ok] >= ARM.theta1_range[0]) & (kth1[ok] <= ARM.theta1_range[1]))
+        assert np.all((kth2[ok] >= lims[0]) & (kth2[ok] <= lims[1]))
+    assert found > 2000      # the check above is not vacuous
 
 
 def _states(P):
@@ -115,7 +152,7 @@ def test_no_compiler_falls_back_to_numpy(fresh_cache, monkeypatch):
     reference = solve(default_problem(), "discretised", hit_time=0.38)
     monkeypatch.delenv(kernels.ENV)
     monkeypatch.setenv("CC", "/nonexistent/cc")
-    assert kernels.velocity_kernel("rigid") is None
+    assert kernels.velocity_kernel("rigid") is None and kernels.ik_kernel() is None
     assert "CC='/nonexistent/cc' is not an executable" in kernels.last_failure
     r = solve(default_problem(), "discretised", hit_time=0.38)
     assert r.ok and r.energy == reference.energy and r.theta_dot == reference.theta_dot
@@ -138,6 +175,6 @@ def test_switched_off(monkeypatch):
     """BAT_OPT_KERNELS=0: no kernel, whatever the cache holds. Bug caught: a switch that does not
     switch (the benchmarks' numpy rows would time the kernel)."""
     monkeypatch.setenv(kernels.ENV, "0")
-    assert kernels.velocity_kernel("rigid") is None
+    assert kernels.velocity_kernel("rigid") is None and kernels.ik_kernel() is None
     monkeypatch.setenv(kernels.ENV, "1")
-    assert kernels.velocity_kernel("rigid") is not None
+    assert kernels.velocity_kernel("rigid") is not None and kernels.ik_kernel() is not None

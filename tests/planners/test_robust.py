@@ -321,15 +321,24 @@ BEFORE = [
 
 
 @pytest.mark.parametrize("row", BEFORE, ids=lambda r: f"{r[0]}-{r[1]}-{r[2]}")
-def test_min_energy_plans_are_the_plans_of_before_to_the_last_digit(row):
+def test_min_energy_plans_are_the_plans_of_before_to_the_last_digit(row, monkeypatch):
     """selection = "min-energy" (the default) plans exactly what bat_opt planned before robust
-    selection existed (recorded at commit 87ec685), to the last digit. Catches: the spread's
-    computation or the selection's plumbing changing the minimum-energy choice or its numbers."""
+    selection existed (recorded at commit 87ec685), to the last digit, on the numpy path those
+    digits were recorded with; with the compiled kernels (the default) the same hit time and pose
+    and an energy within 1e-9 J (issue 10's bound for the discretised planner: their C math
+    library differs from numpy's in the last bit, and a near-double root of (31)'s cubics can
+    stretch that to 1e-9 in a rate). Catches: the spread's computation or the selection's plumbing
+    changing the minimum-energy choice or its numbers."""
     name, mu, planner, t_hit, theta, theta_dot, E = row
     P = (default_problem() if name is None else example(name)).with_task(friction=mu)
+    monkeypatch.setenv("BAT_OPT_KERNELS", "0")
     plan = get_planner(planner).solve(P)
     assert (plan.t_hit, plan.theta, plan.theta_dot, plan.energy) == (t_hit, theta, theta_dot, E)
     assert plan.selection == "min-energy" and plan.spread > 0
+    monkeypatch.delenv("BAT_OPT_KERNELS")
+    fast = get_planner(planner).solve(P)
+    assert fast.t_hit == t_hit and fast.theta == pytest.approx(theta, rel=1e-12, abs=1e-15)
+    assert fast.theta_dot == pytest.approx(theta_dot, rel=1e-8) and abs(fast.energy - E) <= 1e-9
 
 
 @pytest.mark.parametrize("planner", ["discretised-min-energy", "nlp", "nlp-free-time"])

@@ -268,9 +268,11 @@ def test_the_attribution_names_the_first_failing_step(ball):
     assert set(summary["miss_sources"]) <= {"actuation", "no plan"}
 
 
-def test_the_ideal_truth_gives_what_it_gave_before_the_realistic_truth():
+def test_the_ideal_truth_gives_what_it_gave_before_the_realistic_truth(numpy_path):
     """The ideal truth's results pinned from the commit before the realistic truth existed
-    (ce94966: `bat-opt simulate examples/fig8a_pingpong.toml --throws 6 --seed 3 --json`).
+    (ce94966: `bat-opt simulate examples/fig8a_pingpong.toml --throws 6 --seed 3 --json`), on the
+    numpy path they were recorded with (with the compiled kernels a rate moves by up to 4e-9
+    rad/s in one frame and the loop's later choices with it: the median is not a pin there).
     Bug caught: the realistic truth's plumbing (the arm hook, the flight's lift argument, the
     camera's drop default) changing the ideal truth."""
     P = load_problem(EXAMPLES / "fig8a_pingpong.toml").with_task(hit_time=None)
