@@ -17,11 +17,16 @@ Sections:
   * noise: a fixed small workload (the nlp at the default problem's hit time, Ipopt) repeated
     in blocks at the start and at the end; the spread of the block medians is the noise;
   * nlp at the discretised planner's hit time: ipopt against sqp (with its Ipopt fall-back);
-  * discretised: one plan at a fixed hit time (the default sampling) and the earliest-time scan;
+  * discretised: one plan at a fixed hit time (the default sampling) and the earliest-time scan,
+    with the compiled kernels (bat_opt.kernels, the default) and with numpy (BAT_OPT_KERNELS=0);
   * nlp-free-time: where a plan exists and where none does, both solvers;
-  * closed loop: planning time per frame (bat_opt.sim.closed_loop.run_throw), discretised and nlp;
-  * CLI one-shot: ``bat-opt solve --planner nlp`` in a fresh process (subprocess), wall time;
-  * behaviour: statuses equal and energies within 1e-6 J of the Ipopt reference, every problem.
+  * closed loop: planning time per frame (bat_opt.sim.closed_loop.run_throw), discretised and nlp,
+    kernels and numpy;
+  * CLI one-shot: ``bat-opt solve --planner nlp`` in a fresh process (subprocess), wall time, also
+    with an empty cache (the first run, which compiles the kernels);
+  * behaviour: the discretised planner's kernels against numpy (same statuses and hit times,
+    energies within 1e-9 J), and statuses equal and energies within 1e-6 J of the Ipopt
+    reference for the NLPs, every problem.
 """
 
 from __future__ import annotations
@@ -43,7 +48,7 @@ sys.path.insert(0, str(ROOT))
 
 import casadi  # noqa: E402
 
-from bat_opt import default_problem, solve  # noqa: E402
+from bat_opt import default_problem, kernels, solve  # noqa: E402
 from bat_opt.analysis.random_problems import random_problems  # noqa: E402
 from bat_opt.planners import get_planner  # noqa: E402
 from formulations import _compiled  # noqa: E402
@@ -57,6 +62,7 @@ NOISE_BLOCKS, NOISE_RUNS = (2, 3) if QUICK else (10, 20)
 THROWS = 1 if QUICK else 4
 CLI_RUNS = 2 if QUICK else 10
 ENERGY_TIE = 1e-6   # J: the issue's bound against the Ipopt reference
+DISCRETISED_TIE = 1e-9   # J: the issue's bound for the discretised planner, kernels against numpy
 SOLVERS = ("ipopt", "sqp")
 #: the fixed-time configurations: (label, solver, compiled NLP functions)
 NLP_CONFIGS = (("ipopt", "ipopt", False), ("sqp", "sqp", False), ("sqp, compiled", "sqp", True))
@@ -74,6 +80,20 @@ def compiled_functions(on: bool = True):
             os.environ.pop(_compiled.ENV, None)
         else:
             os.environ[_compiled.ENV] = old
+
+
+@contextlib.contextmanager
+def kernels_on(on: bool = True):
+    """bat_opt.kernels' switch (BAT_OPT_KERNELS) on (the default) or off (numpy) for the block."""
+    old = os.environ.get(kernels.ENV)
+    os.environ[kernels.ENV] = "1" if on else "0"
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(kernels.ENV, None)
+        else:
+            os.environ[kernels.ENV] = old
 
 
 def timed(fn):
@@ -134,15 +154,26 @@ def main():
     before = noise_blocks("before")
 
     # --- fixed hit time: discretised and nlp, interleaved problem by problem -------------------
-    t_fix = {"disc": ([], []), "scan": ([], []), **{c[0]: ([], []) for c in NLP_CONFIGS}}
-    plans = {}
+    t_fix = {(what, on): ([], []) for what in ("disc", "scan", "nlp") for on in (True, False)}
+    t_fix.update({c[0]: ([], []) for c in NLP_CONFIGS})
+    plans, disc_plans = {}, {}
     for k, P in enumerate(problems):
-        d, w, c = timed(lambda: disc.solve(P))
-        t_fix["scan"][0].append(w), t_fix["scan"][1].append(c)
+        for on in (False, True):      # numpy, then the kernels (whose plan the rest starts from)
+            with kernels_on(on):
+                d, w, c = timed(lambda: disc.solve(P))
+            t_fix[("scan", on)][0].append(w), t_fix[("scan", on)][1].append(c)
+            disc_plans[(k, "scan", on)] = d
         if not d.ok:
             continue
-        _, w, c = timed(lambda: disc.solve(P, disc.Options(hit_time=d.t_hit)))
-        t_fix["disc"][0].append(w), t_fix["disc"][1].append(c)
+        for on in (False, True):
+            with kernels_on(on):
+                f, w, c = timed(lambda: disc.solve(P, disc.Options(hit_time=d.t_hit)))
+            t_fix[("disc", on)][0].append(w), t_fix[("disc", on)][1].append(c)
+            disc_plans[(k, "fixed", on)] = f
+        with kernels_on(False):
+            plan, w, c = timed(lambda: solve(P, "nlp", hit_time=d.t_hit, solver="sqp"))
+        t_fix[("nlp", False)][0].append(w), t_fix[("nlp", False)][1].append(c)
+        plans[(k, "nlp (sqp, numpy)", "sqp")] = plan
         for label, s, on in NLP_CONFIGS:
             with compiled_functions(on):
                 plan, w, c = timed(lambda: solve(P, "nlp", hit_time=d.t_hit, solver=s))
@@ -160,8 +191,11 @@ def main():
     print("\nTimes [ms]: wall (median, p95, count) and CPU of the thread (median, p95)\n")
     print("| configuration | wall median | wall p95 | n | CPU median | CPU p95 | note |")
     print("|---|---:|---:|---:|---:|---:|---|")
-    row("discretised, one hit time (400 samples)", *t_fix["disc"], "at the scan's hit time")
-    row("discretised, earliest-time scan", *t_fix["scan"], "every problem")
+    for on in (True, False):
+        how = "compiled kernels (default)" if on else "numpy (BAT_OPT_KERNELS=0)"
+        row(f"discretised, one hit time (400 samples), {how}", *t_fix[("disc", on)], "at the scan's hit time")
+        row(f"discretised, earliest-time scan, {how}", *t_fix[("scan", on)], "every problem")
+    row("nlp, sqp, numpy candidates (BAT_OPT_KERNELS=0)", *t_fix[("nlp", False)], "at the scan's hit time")
     for label, _, on in NLP_CONFIGS:
         row(f"nlp, {label}", *t_fix[label], "at the scan's hit time: starts, solve(s), re-simulation"
             + (f"; compiled before timing (all structures: {compile_s:.1f} s with the builds; "
@@ -179,16 +213,18 @@ def main():
     print()
     print("| closed loop, planning per frame | median | p95 | frames | throws planned |")
     print("|---|---:|---:|---:|---:|")
-    for planner in ("discretised", "nlp"):
+    for planner, on in (("discretised", True), ("discretised", False), ("nlp", True), ("nlp", False)):
         S = closed_loop.LoopSettings(planner=planner)
         get_planner(planner).prepare(P0)
         times, planned = [], 0
-        for i, h in enumerate(hand):
-            o = closed_loop.run_throw(P0, h, S, 1000 + i, i)
-            times += o.planning_times
-            planned += o.planned
+        with kernels_on(on):
+            for i, h in enumerate(hand):
+                o = closed_loop.run_throw(P0, h, S, 1000 + i, i)
+                times += o.planning_times
+                planned += o.planned
         x = np.array(times) * 1e3
-        print(f"| {planner} (fig8a ball, {THROWS} throws) | {np.median(x):.3f} | {np.percentile(x, 95):.3f} | "
+        how = "" if on else ", numpy"
+        print(f"| {planner}{how} (fig8a ball, {THROWS} throws) | {np.median(x):.3f} | {np.percentile(x, 95):.3f} | "
               f"{len(x)} | {planned} |")
 
     # --- CLI one-shot ------------------------------------------------------------------------------
@@ -197,27 +233,49 @@ def main():
     print("| CLI one-shot, fresh process (includes building the solvers) | wall median [s] | wall p95 [s] | "
           "reported solve time median [ms] | runs |")
     print("|---|---:|---:|---:|---:|")
+    empty = Path(os.environ.get("TMPDIR", "/tmp")) / f"bat_opt_speed_cache_{os.getpid()}"
     for argv, env_extra in ((["solve", "--planner", "nlp", "--json"], {}),
                             (["solve", "--planner", "nlp", "--json"], {_compiled.ENV: "1"}),
+                            (["solve", "--planner", "nlp", "--json"], {kernels.ENV: "0"}),
                             (["solve", "--planner", "nlp", "--json", "--solver", "ipopt"], {}),
-                            (["solve", "--json"], {})):
+                            (["solve", "--json"], {}),
+                            (["solve", "--json"], {"BAT_OPT_CACHE_DIR": "EMPTY"})):
         walls, reported = [], []
-        for _ in range(CLI_RUNS):
+        for run in range(CLI_RUNS):
+            extra = dict(env_extra)
+            if extra.get("BAT_OPT_CACHE_DIR") == "EMPTY":   # a first run: nothing compiled yet
+                extra["BAT_OPT_CACHE_DIR"] = str(empty / str(run))
             t0 = time.perf_counter()
             r = subprocess.run([sys.executable, "-m", "bat_opt", *argv], capture_output=True, text=True,
-                               env={**env, **env_extra}, cwd=ROOT)
+                               env={**env, **extra}, cwd=ROOT)
             walls.append(time.perf_counter() - t0)
             reported.append(json.loads(r.stdout)["solve_time_s"] if r.returncode == 0 else math.nan)
-        where = " (BAT_OPT_COMPILE=1, library cached)" if env_extra else ""
+        where = {_compiled.ENV: " (BAT_OPT_COMPILE=1, library cached)", kernels.ENV: " (BAT_OPT_KERNELS=0)",
+                 "BAT_OPT_CACHE_DIR": " (empty cache: compiles the kernels first)"}.get(next(iter(env_extra), ""), "")
         print(f"| `bat-opt {' '.join(argv)}`{where} | {np.median(walls):.3f} | {np.percentile(walls, 95):.3f} | "
               f"{np.median(reported) * 1e3:.1f} | {len(walls)} |")
 
     # --- behaviour -----------------------------------------------------------------------------
     print()
+    print("| behaviour, discretised: kernels against numpy | problems | same status | same hit time "
+          "| energies within 1e-9 J | max abs dE [J] |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for what in ("scan", "fixed"):
+        keys = sorted(k for (k, w, on) in disc_plans if w == what and on)
+        a = lambda k: disc_plans[(k, what, True)]
+        b = lambda k: disc_plans[(k, what, False)]
+        same = sum(a(k).status is b(k).status for k in keys)
+        same_t = sum(a(k).t_hit == b(k).t_hit or (math.isnan(a(k).t_hit) and math.isnan(b(k).t_hit)) for k in keys)
+        both = [k for k in keys if a(k).ok and b(k).ok]
+        dE = [abs(a(k).energy - b(k).energy) for k in both]
+        print(f"| {'earliest-time scan' if what == 'scan' else 'one hit time'} | {len(keys)} | {same} | {same_t} | "
+              f"{sum(d <= DISCRETISED_TIE for d in dE)} of {len(both)} | {max(dE, default=0.0):.1e} |")
+    print()
     print("| behaviour against the Ipopt reference | problems | same status | energies within 1e-6 J "
           "| max abs dE [J] | sqp's point kept (no fall-back) |")
     print("|---|---:|---:|---:|---:|---:|")
-    for planner, ref in (("nlp", "nlp"), ("nlp (sqp, compiled)", "nlp"), ("nlp-free-time", "nlp-free-time")):
+    for planner, ref in (("nlp", "nlp"), ("nlp (sqp, compiled)", "nlp"), ("nlp (sqp, numpy)", "nlp"),
+                         ("nlp-free-time", "nlp-free-time")):
         keys = [k for k in range(len(problems)) if (k, ref, "ipopt") in plans]
         ip = lambda k: plans[(k, ref, "ipopt")]
         sq = lambda k: plans[(k, planner, "sqp")]
