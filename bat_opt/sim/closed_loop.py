@@ -103,14 +103,15 @@ class PredictedFlight:
         i = np.minimum((t / self.h).astype(int), len(self.nodes) - 2)
         s = (t - i * self.h) / self.h
         h = self.h
-        h00, h10, h01, h11 = 2 * s**3 - 3 * s**2 + 1, s**3 - 2 * s**2 + s, -2 * s**3 + 3 * s**2, s**3 - s**2
+        s2, s3 = s**2, s**3
+        h00, h10, h01, h11 = 2 * s3 - 3 * s2 + 1, s3 - 2 * s2 + s, -2 * s3 + 3 * s2, s3 - s2
+        # values (x, y, vx, vy) with slopes (vx, vy, ax, ay), all four columns at once
         N0, N1 = self.nodes[i], self.nodes[i + 1]
-        A0, A1 = self.acc[i], self.acc[i + 1]
-        x = h00 * N0[..., 0] + h10 * h * N0[..., 2] + h01 * N1[..., 0] + h11 * h * N1[..., 2]
-        y = h00 * N0[..., 1] + h10 * h * N0[..., 3] + h01 * N1[..., 1] + h11 * h * N1[..., 3]
-        vx = h00 * N0[..., 2] + h10 * h * A0[..., 0] + h01 * N1[..., 2] + h11 * h * A1[..., 0]
-        vy = h00 * N0[..., 3] + h10 * h * A0[..., 1] + h01 * N1[..., 3] + h11 * h * A1[..., 1]
-        return x, y, vx, vy, self.angle0 + self.omega * t, self.omega + 0.0 * t
+        D0 = np.concatenate([N0[..., 2:], self.acc[i]], axis=-1)
+        D1 = np.concatenate([N1[..., 2:], self.acc[i + 1]], axis=-1)
+        col = lambda v: v[..., None]
+        u = col(h00) * N0 + col(h10 * h) * D0 + col(h01) * N1 + col(h11 * h) * D1
+        return u[..., 0], u[..., 1], u[..., 2], u[..., 3], self.angle0 + self.omega * t, self.omega + 0.0 * t
 
 
 @dataclass(frozen=True)
