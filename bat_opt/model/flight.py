@@ -115,6 +115,8 @@ def reach_window(flight, radius: float, horizon: float = 10.0, dt: float = REACH
     lo, hi, inside_at_hi = (np.array(v) for v in zip(*ends)) if ends else (np.empty(0),) * 3
     for _ in range(REACH_BISECTIONS if ends else 0):
         mid = 0.5 * (lo + hi)
+        if np.all((mid == lo) | (mid == hi)):
+            break       # no double lies between the ends: the steps left would change nothing
         xm, ym = flight.at(mid)[:2]
         up = (np.hypot(xm, ym) <= radius) == inside_at_hi
         lo, hi = np.where(up, lo, mid), np.where(up, mid, hi)

@@ -12,7 +12,7 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from bat_opt import default_problem, kernels, load_problem, solve
+from bat_opt import codegen, default_problem, kernels, load_problem, solve
 from bat_opt.candidates import evaluate, scan_times
 from bat_opt.model.arm import IK_FAILURES, Arm, eta_c, ik_residuals, inverse_kinematics
 from bat_opt.model.swing import closest_feasible, velocity_set
@@ -22,6 +22,8 @@ from test_properties import EPS, _brute_margin, cross_cases, fl, prop, uniform_c
 
 
 CODES = {name: k for k, name in IK_FAILURES.items()}
+#: the tests of the compiled code itself; without a C compiler the fall-back tests below still run
+needs_compiler = pytest.mark.skipif(codegen.compiler() is None, reason="no C compiler: the kernels fall back to numpy")
 
 
 @pytest.fixture
@@ -49,6 +51,7 @@ def _same(a, b, tol=1e-12):
     return bool(np.all(np.abs(a[f] - b[f]) <= tol * np.maximum(1.0, np.abs(b[f]))))
 
 
+@needs_compiler
 @prop(300)
 @given(case=st.one_of(uniform_cases, cross_cases()), eps=st.sampled_from(EPS), theta2=fl(-0.9, 3.1),
        model=st.sampled_from(["rigid", "paper"]))
@@ -72,6 +75,7 @@ def test_kernel_rate_is_the_numpy_rate_and_feasible_by_brute_force(case, eps, th
         assert got[1] <= got[0] <= got[2]
 
 
+@needs_compiler
 def test_ik_kernel_is_the_numpy_ik_and_touches_the_contact():
     """The IK kernel on 20000 seeded contacts (points over the reach disc and beyond, unit normals of
     every direction; both branches of Theta_2): the same failure codes as the numpy path, the same
@@ -113,6 +117,7 @@ def _states(P):
     return evaluate(P, times[::2]) if times is not None and len(times) else None
 
 
+@needs_compiler
 @pytest.mark.parametrize("name", ["fig5_6_ellipse", "fig7_polygon", "fig8a_pingpong", "fig8b_hexagon"])
 def test_candidates_with_the_kernel_are_those_of_numpy(name, monkeypatch):
     """evaluate with the kernel and with BAT_OPT_KERNELS=0 on the paper's examples, also for an arm
@@ -132,6 +137,7 @@ def test_candidates_with_the_kernel_are_those_of_numpy(name, monkeypatch):
             assert _same(getattr(with_kernel, f), getattr(without, f)), f
 
 
+@needs_compiler
 def test_kernel_is_compiled_once_and_loaded_from_the_cache(fresh_cache, monkeypatch):
     """Bugs caught: a kernel compiled on every process (no cache), a library not found again, or a
     cache entry that does not say what it was built from (two energy models sharing one)."""
@@ -171,6 +177,7 @@ def test_a_failing_compile_falls_back(fresh_cache, monkeypatch, tmp_path):
     assert not list(fresh_cache.glob("*.so"))
 
 
+@needs_compiler
 def test_switched_off(monkeypatch):
     """BAT_OPT_KERNELS=0: no kernel, whatever the cache holds. Bug caught: a switch that does not
     switch (the benchmarks' numpy rows would time the kernel)."""
