@@ -6,8 +6,9 @@ bat (18), and for each feasible pose and each usable root of (12) the exact feas
 theta1_dot (bat_opt.model.swing.velocity_set) is intersected with the minimiser eta_c of E.
 :func:`evaluate` returns every surviving candidate (:class:`States`) with the counts each
 condition removed; the discretised planner picks its plan from them, the NLPs their starts.
-Everything is numpy, vectorised over hit times and contacts at once; there is no Python loop
-over contacts.
+Everything is vectorised over hit times and contacts at once (there is no Python loop over
+contacts): numpy, with the velocity step and the inverse kinematics in C where the compiled
+kernels of bat_opt.kernels are available (the same model functions, traced by CasADi).
 """
 
 from __future__ import annotations

@@ -92,7 +92,7 @@ ALLOWED = {
     "planners": {"model", "problem", "plan", "verify", "candidates", "planners"},
     "formulations": {"model", "problem", "plan", "verify", "candidates", "planners.base", "codegen", "formulations"},
     "trajectory": {"model", "problem", "plan", "verify", "trajectory"},
-    "sim": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "sim"},
+    "sim": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "kernels", "sim"},
     "analysis": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "sim", "analysis"},
     "plotting": {"model", "problem", "plan", "verify", "candidates", "planners", "trajectory", "sim", "plotting"},
     "cli": {"model", "problem", "plan", "verify", "candidates", "planners", "trajectory", "sim", "analysis",

@@ -28,6 +28,7 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from bat_opt.kernels import rk4_kernel
 from bat_opt.sim import MODES, truth as truths, world
 from bat_opt.trajectory.base import Limits
 from bat_opt.trajectory.ruckig_swing import ruckig_retarget, ruckig_swing
@@ -66,8 +67,12 @@ class PredictedFlight:
     def __init__(self, state, k: float, g: float, horizon: float = 1.2, step: float = 1.0 / 300.0, floor: float = -1.3):
         x, y, vx, vy, self.angle0, self.omega = (float(v) for v in state)
         self.k, self.g, self.h = k, g, step
-        nodes = [(x, y, vx, vy)]
         n = int(math.ceil(horizon / step))
+        kernel = rk4_kernel()
+        if kernel is not None:     # the same steps, compiled (bat_opt.kernels)
+            self._set_nodes(kernel.iterate((x, y, vx, vy), (step, k, g), n, floor))
+            return
+        nodes = [(x, y, vx, vy)]
         for _ in range(n):
             u, _ = rk4_step(*nodes[-1], step, k, g, math.sqrt, False)
             nodes.append(u)
