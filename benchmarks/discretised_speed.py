@@ -11,8 +11,9 @@ For the default problem and each example file this times, with the problem's own
   * a full scan with policy "min-energy" (every hit time in reach, in one batch).
 Each is run once to warm up and then RUNS times; the table gives the median, the 95th
 percentile and the interquartile range of the wall time (time.perf_counter around
-bat_opt.planners.discretised.plan, which includes re-simulating and checking the plan). It prints a
-markdown table for the README.
+bat_opt.planners.discretised.plan, which includes re-simulating and checking the plan), with the
+compiled kernels (bat_opt.kernels, the default) and with numpy (BAT_OPT_KERNELS=0), one after the
+other. It prints a markdown table for the README.
 """
 
 import os
@@ -48,9 +49,10 @@ def main():
     problems += [(p.stem, bat_opt.load_problem(p)) for p in sorted(HERE.glob("fig*.toml"))]
     print(f"Wall time of bat_opt.planners.discretised.plan, {RUNS} runs after one warm-up run, on {platform.machine()} "
           f"({os.cpu_count()} CPUs), Python {platform.python_version()}, numpy {np.__version__}.\n")
-    header = "| problem | what | result | hit times evaluated | median [ms] | p95 [ms] | IQR [ms] |"
+    header = ("| problem | what | result | hit times evaluated | kernels: median [ms] | p95 [ms] | IQR [ms] "
+              "| numpy: median [ms] | p95 [ms] | IQR [ms] |")
     print(header)
-    print("|---|---|---|---:|---:|---:|---:|")
+    print("|---|---|---|---:|---:|---:|---:|---:|---:|---:|")
     per_time = []
     for name, P in problems:
         t_fix = P.task.hit_time if P.task.hit_time is not None else PAPER_HIT_TIME[name]
@@ -59,15 +61,20 @@ def main():
                  ("scan, earliest", lambda: discretised.plan(scan, policy="earliest")),
                  ("scan, min-energy", lambda: discretised.plan(scan, policy="min-energy"))]
         for what, fn in cases:
-            plan, med, p95, iqr = bench(fn)
+            cols = []
+            for on in ("1", "0"):     # the compiled kernels (the default), then numpy (bat_opt.kernels)
+                os.environ["BAT_OPT_KERNELS"] = on
+                plan, med, p95, iqr = bench(fn)
+                cols.append(f"{med:.2f} | {p95:.2f} | {iqr:.2f}")
+                if what.startswith("scan, min") and on == "1":
+                    per_time.append(med / max(plan.hit_times_scanned, 1))
+            os.environ.pop("BAT_OPT_KERNELS")
             result = f"t = {plan.t_hit:.3f}, E = {plan.energy:.2f} J" if plan.ok else f"no plan ({plan.status.value})"
             n = max(plan.hit_times_scanned, 1)
-            print(f"| {name} | {what} | {result} | {n} | {med:.2f} | {p95:.2f} | {iqr:.2f} |")
-            if what.startswith("scan, min"):
-                per_time.append(med / n)
+            print(f"| {name} | {what} | {result} | {n} | {cols[0]} | {cols[1]} |")
     print("\nThe default problem and fig5_6_ellipse.toml are the same problem (two rows as a check of the noise).")
-    print(f"A fixed hit time costs about a millisecond, most of it fixed overhead; a 'min-energy' scan evaluates\n"
-          f"every hit time in reach in one vectorised batch, {np.min(per_time):.2f}-{np.max(per_time):.2f} ms per hit time. "
+    print(f"With the kernels a 'min-energy' scan, which evaluates every hit time in reach in one batch, costs\n"
+          f"{np.min(per_time):.2f}-{np.max(per_time):.2f} ms per hit time. "
           f"The 'earliest'\nscan stops at the first chunk of 16 hit times that holds a feasible state, so its cost "
           f"depends on\nhow early the object becomes hittable.")
 
