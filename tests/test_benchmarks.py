@@ -19,7 +19,7 @@ TABLES = {
     "sampling_tradeoff.py": ["| samples | ellipse t=0.38 | ball t=0.45 | max dE [J] |",
                              "| vertex_normals | fig7 t=0.415 | fig8b t=0.3 | max dE [J] |",
                              "| reference E [J] |"],
-    "discretised_speed.py": ["| problem | what | result | hit times evaluated | median [ms] | p95 [ms] | IQR [ms] |",
+    "discretised_speed.py": ["| problem | what | result | hit times evaluated | kernels: median [ms] | p95 [ms] | IQR [ms] | numpy: median [ms] | p95 [ms] | IQR [ms] |",
                              "|---|---|---|---:|---:|---:|---:|",
                              "| fig8b_hexagon | scan, min-energy |"],
     "nlp_starts_and_warm.py": ["random problems have a discretised plan (seed 5)",
