@@ -39,7 +39,6 @@ import numpy as np
 
 from bat_opt import codegen
 from bat_opt.model.arm import ENERGY_MODELS, Arm, eta_c, ik_configurations
-from bat_opt.model.drag import rk4_step
 from bat_opt.model.swing import closest_piece, velocity_pieces
 
 ENV = "BAT_OPT_KERNELS"
@@ -149,6 +148,8 @@ def rk4_function():
     """One RK4 step of the flight with drag as a CasADi Function (x, p) -> the next x, x a row
     of :data:`RK4_STATE`, p of :data:`RK4_PARAMETERS`, traced from bat_opt.model.drag.rk4_step."""
     import casadi as ca
+
+    from bat_opt.model.drag import rk4_step     # here: drag imports scipy, which the CLI's start-up avoids
 
     x = ca.SX.sym("x", len(RK4_STATE))
     p = ca.SX.sym("p", len(RK4_PARAMETERS))

@@ -282,3 +282,19 @@ def test_simulate_cli(capsys):
 def test_simulate_bad_options_exit_2(capsys, argv, words):
     code, _, err = run_cli(capsys, *argv)
     assert code == 2 and words in err
+
+
+def test_solving_on_the_command_line_does_not_import_scipy():
+    """`bat-opt solve` (discretised and nlp, a fresh process) never imports scipy: its import alone
+    costs about 0.6 s of the one-shot CLI's 0.35 s budget (issue 10). Bug caught: a module on the
+    solve path importing bat_opt.model.drag (scipy.integrate) at module level, as bat_opt.kernels
+    once did for its RK4 kernel."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from bat_opt.cli import main; "
+            "main(['solve', '--json']); main(['solve', '--planner', 'nlp', '--json']); "
+            "sys.stderr.write(str(sorted(m for m in sys.modules if m.split('.')[0] == 'scipy')))")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr[-2000:]
+    assert r.stderr.strip().endswith("[]"), r.stderr[-500:]
