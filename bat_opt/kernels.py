@@ -20,8 +20,8 @@ with ctypes. On by default; ``BAT_OPT_KERNELS=0`` keeps the numpy path, and with
 How the two paths differ, both measured (README, "Compiled kernels"):
 
 - the C math library's arccos, arctan2, hypot and cube root differ from numpy's own SIMD ones in
-  the last bit, so values agree to about 1e-16 relative (and a near-double root of (31)'s cubics
-  can stretch that to 1e-9 in a piece's end);
+  the last bit, so values agree to 1e-15 (poses) and 1e-14 (rates) relative, and a near-double
+  root of (31)'s cubics can stretch that to 1e-9 in a piece's end;
 - C's fmin and fmax ignore a NaN where numpy's minimum and maximum propagate it, so an interval
   numpy marks empty (a NaN end: one joint has no admissible |rate|) comes out with finite ends in
   C. No result depends on it: every piece is kept only if its midpoint passes the full
