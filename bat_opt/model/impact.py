@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bat_opt.model.backend import cross, ops, perp, quadratic_root_pair
+from bat_opt.model.backend import cross, ops, perp, quadratic_roots
 from bat_opt.model.arm import Arm, contact_jacobian_n, link_dirs, mass_matrix
 from bat_opt.model.constants import GRAVITY
 
@@ -91,22 +91,16 @@ def task_coefficients(qx, qy, nx, ny, Vx, Vy, g: float = GRAVITY):
     return nx * nq, nx * Vq + Vx * nq, Vx * Vq + 0.5 * g * qx * qx
 
 
-def task_root_pairs(qx, qy, nx, ny, Vx, Vy, g: float = GRAVITY):
-    """:func:`task_roots` on components (numpy, elementwise, or CasADi): ((c0, c1), (tf0, tf1),
-    disc_ok)."""
-    o = ops(qx, qy, nx, ny, Vx, Vy)
-    c = quadratic_root_pair(*task_coefficients(qx, qy, nx, ny, Vx, Vy, g))
-    disc_ok = o.lor(o.lnot(o.isnan(c[0])), o.lnot(o.isnan(c[1])))
-    with np.errstate(divide="ignore", invalid="ignore"):
-        tf = tuple(qx / (Vx + ck * nx) for ck in c)
-    return c, tf, disc_ok
-
-
 def task_roots(qx, qy, nx, ny, Vx, Vy, g: float = GRAVITY):
     """Roots c of (12) with their flight times, numpy, vectorised; shape (..., 2).
 
     Returns (c [m/s], flight_time [s], disc_ok): c is NaN where (13) fails; a root is usable when c > 0
     (condition (14), since k > 0) and its flight time q_x / V_x^+ is positive.
     """
-    c, tf, disc_ok = task_root_pairs(*(np.asarray(v, dtype=float) for v in (qx, qy, nx, ny, Vx, Vy)), g)
-    return np.stack(c, axis=-1), np.stack(tf, axis=-1), disc_ok
+    A, B, C = task_coefficients(qx, qy, nx, ny, Vx, Vy, g)
+    c = quadratic_roots(A, B, C)
+    disc_ok = ~np.all(np.isnan(c), axis=-1)
+    Vx_after = np.asarray(Vx)[..., None] + c * np.asarray(nx)[..., None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        tf = np.asarray(qx)[..., None] / Vx_after
+    return c, tf, disc_ok

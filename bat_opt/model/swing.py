@@ -130,10 +130,6 @@ def _abs_interval(D, delta, limit, T, eps):
     return lo, hi  # NaN (and so empty) when T'^2 < 2 D / delta
 
 
-#: the pieces velocity_set splits the theta1_dot interval into (two ends and two cubics' roots)
-PIECES = 7
-
-
 def _sorted(values, o):
     """``values`` sorted ascending (a list; NaN-free): numpy sorts stacked, CasADi by insertion
     with fmin and fmax, which give the same values."""
@@ -148,8 +144,8 @@ def _sorted(values, o):
 
 
 def velocity_pieces(arm: Arm, dtheta1, dtheta2, lam1, lam2, budget, eps=(0.0, 0.0)):
-    """:func:`velocity_set` on components (numpy, elementwise, or CasADi): lists of the
-    :data:`PIECES` pieces' (lo, hi, feasible)."""
+    """:func:`velocity_set` on components (numpy, elementwise, or CasADi): lists of the seven
+    pieces' (lo, hi, feasible), between the interval's two ends and the two cubics' roots."""
     o = ops(dtheta1, dtheta2, lam1, lam2, budget, *arm.phi, *arm.omega, *eps)
     d1, d2 = arm.phi
     w1, w2 = arm.omega
