@@ -69,31 +69,27 @@ NLP_CONFIGS = (("ipopt", "ipopt", False), ("sqp", "sqp", False), ("sqp, compiled
 
 
 @contextlib.contextmanager
+def switch(env: str, on: bool = True):
+    """The environment switch ``env`` set to "1" (on) or "0" (off) for the block, restored after."""
+    old = os.environ.get(env)
+    os.environ[env] = "1" if on else "0"
+    try:
+        yield
+    finally:
+        if old is None:
+            os.environ.pop(env, None)
+        else:
+            os.environ[env] = old
+
+
 def compiled_functions(on: bool = True):
     """formulations._compiled's switch (BAT_OPT_COMPILE) on or off for the block."""
-    old = os.environ.get(_compiled.ENV)
-    os.environ[_compiled.ENV] = "1" if on else "0"
-    try:
-        yield
-    finally:
-        if old is None:
-            os.environ.pop(_compiled.ENV, None)
-        else:
-            os.environ[_compiled.ENV] = old
+    return switch(_compiled.ENV, on)
 
 
-@contextlib.contextmanager
 def kernels_on(on: bool = True):
     """bat_opt.kernels' switch (BAT_OPT_KERNELS) on (the default) or off (numpy) for the block."""
-    old = os.environ.get(kernels.ENV)
-    os.environ[kernels.ENV] = "1" if on else "0"
-    try:
-        yield
-    finally:
-        if old is None:
-            os.environ.pop(kernels.ENV, None)
-        else:
-            os.environ[kernels.ENV] = old
+    return switch(kernels.ENV, on)
 
 
 def timed(fn):
