@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bat_opt.kernels import INPUTS as KERNEL_INPUTS, ik_kernel, ik_parameters, parameters as kernel_parameters, velocity_kernel
+from bat_opt.kernels import ik_kernel, ik_parameters, parameters as kernel_parameters, velocity_kernel
 from bat_opt.model import arm as arm_model
 from bat_opt.model.braking import braking_end
 from bat_opt.model.friction import NLP_MODES, Mode, arm_inverse_mass, body_inverse_mass, frictional_impact
@@ -187,9 +187,7 @@ def _velocity_step(P, th1, th2, lam1, lam2, budget):
     q0 = P.task.initial_pose
     kernel = velocity_kernel(P.model.energy)
     if kernel is not None:
-        rows = np.empty((len(th1), len(KERNEL_INPUTS)))
-        rows[:, 0], rows[:, 1], rows[:, 2], rows[:, 3], rows[:, 4], rows[:, 5] = \
-            th1 - q0[0], th2 - q0[1], lam1, lam2, budget, th2
+        rows = np.column_stack([th1 - q0[0], th2 - q0[1], lam1, lam2, budget, th2])    # kernels.INPUTS
         out = kernel(rows, kernel_parameters(P.arm, P.swing_eps))
         return out[:, 0], out[:, 1], out[:, 2], out[:, 3]
     lo, hi, ok = velocity_set(P.arm, th1 - q0[0], th2 - q0[1], lam1, lam2, budget, P.swing_eps)

@@ -59,14 +59,17 @@ RK4_PARAMETERS = ("h", "k", "g")
 #: why the last kernel load found no library ("" when it did)
 last_failure = ""
 
-_LOOP = """
-/* bat_opt: the function above once per row of x (n rows of {n_in}), p the parameters */
-CASADI_SYMBOL_EXPORT int {name}_rows(casadi_int n, const casadi_real* x, const casadi_real* p, casadi_real* y) {{
-  const casadi_real* arg[{sz_arg}];
+#: the work arrays of one call of the generated function, shared by the loops below
+_WORK = """  const casadi_real* arg[{sz_arg}];
   casadi_real* res[{sz_res}];
   casadi_int iw[{sz_iw}];
   casadi_real w[{sz_w}];
-  casadi_int i;
+"""
+
+_LOOP = """
+/* bat_opt: the function above once per row of x (n rows of {n_in}), p the parameters */
+CASADI_SYMBOL_EXPORT int {name}_rows(casadi_int n, const casadi_real* x, const casadi_real* p, casadi_real* y) {{
+{work}  casadi_int i;
   for (i = 0; i < n; ++i) {{
     arg[0] = x + i * {n_in};
     arg[1] = p;
@@ -77,17 +80,12 @@ CASADI_SYMBOL_EXPORT int {name}_rows(casadi_int n, const casadi_real* x, const c
 }}
 """
 
-
 #: for kernels whose output is their input's next value: the steps iterated from x0 until the
 #: second coordinate falls below ``floor`` (or n steps); returns the number of states written
 _ITERATE = """
 CASADI_SYMBOL_EXPORT long long {name}_iterate(casadi_int n, const casadi_real* x0, const casadi_real* p,
                                              casadi_real floor, casadi_real* x) {{
-  const casadi_real* arg[{sz_arg}];
-  casadi_real* res[{sz_res}];
-  casadi_int iw[{sz_iw}];
-  casadi_real w[{sz_w}];
-  casadi_int i, j;
+{work}  casadi_int i, j;
   for (j = 0; j < {n_in}; ++j) x[j] = x0[j];
   for (i = 0; i < n; ++i) {{
     arg[0] = x + i * {n_in};
@@ -219,12 +217,12 @@ def _load(name: str, environment: tuple) -> Kernel | None:
         cg = ca.CodeGenerator(f"{name}.c", {"with_header": False})
         cg.add(f)
         src = tmp / f"{name}.c"
-        sizes = dict(name=name, n_in=n_in, n_out=n_out, sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=max(f.sz_iw(), 1),
-                     sz_w=max(f.sz_w(), 1))
+        work = _WORK.format(sz_arg=f.sz_arg(), sz_res=f.sz_res(), sz_iw=max(f.sz_iw(), 1), sz_w=max(f.sz_w(), 1))
+        sizes = dict(name=name, n_in=n_in, n_out=n_out, work=work)
         src.write_text(cg.dump() + _LOOP.format(**sizes) + (_ITERATE.format(**sizes) if n_in == n_out else ""))
         return src
 
-    path = codegen.build(name, codegen.key(name, codegen.sources_digest(_sources())), write, cflags=("-O2",))
+    path = codegen.build(name, codegen.key(name, codegen.sources_digest(_sources())), write)
     last_failure = codegen.last_failure
     if path is None:
         return None
@@ -243,24 +241,28 @@ KERNELS = {
 }
 
 
-def _environment() -> tuple:
+def _kernel(name: str) -> Kernel | None:
+    """The kernel ``name`` unless kernels are switched off; loaded once per process and per the
+    environment variables that name the cache directory and the compiler."""
+    if not enabled():
+        return None
     env = os.environ
-    return env.get("BAT_OPT_CACHE_DIR"), env.get("XDG_CACHE_HOME"), env.get("HOME"), env.get("CC")
+    return _load(name, (env.get("BAT_OPT_CACHE_DIR"), env.get("XDG_CACHE_HOME"), env.get("HOME"), env.get("CC")))
 
 
 def velocity_kernel(energy_model: str) -> Kernel | None:
     """The compiled velocity step for ``energy_model``, or None (kernels off, no compiler, or a
     failed compile: the caller runs the numpy path)."""
-    return _load(f"bat_opt_velocity_{energy_model}", _environment()) if enabled() else None
+    return _kernel(f"bat_opt_velocity_{energy_model}")
 
 
 def ik_kernel() -> Kernel | None:
     """The compiled inverse kinematics (both configurations of (20)), or None as for
     :func:`velocity_kernel`."""
-    return _load("bat_opt_ik", _environment()) if enabled() else None
+    return _kernel("bat_opt_ik")
 
 
 def rk4_kernel() -> Kernel | None:
     """The compiled RK4 step of the flight with drag (:meth:`Kernel.iterate` runs the steps), or
     None as for :func:`velocity_kernel`."""
-    return _load("bat_opt_rk4", _environment()) if enabled() else None
+    return _kernel("bat_opt_rk4")
