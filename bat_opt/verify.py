@@ -145,8 +145,9 @@ def check_plan(problem, plan: Plan, sim: Resimulation | None = None) -> dict:
     rad, rad/s, s or m).
 
     Swing and range constraints are 0 when satisfied; "contact gap", "same contact" and
-    "target error" are distances [m] that :func:`verify_plan` holds to their tolerances. ``sim``
-    is the plan's :func:`resimulate` result (computed if None)."""
+    "target error" are distances [m] that :func:`verify_plan` holds to their tolerances, "same
+    normal" the distance between the plan's and the pose's unit normals [-]. ``sim`` is the
+    plan's :func:`resimulate` result (computed if None)."""
     P, arm = problem, problem.arm
     th1, th2 = plan.theta
     th1d, th2d = plan.theta_dot
@@ -165,6 +166,10 @@ def check_plan(problem, plan: Plan, sim: Resimulation | None = None) -> dict:
     # the contact the pose makes is the one the plan reports
     out["same contact"] = math.hypot(sim.contact_point[0] - plan.contact_point[0],
                                      sim.contact_point[1] - plan.contact_point[1])
+    # and the bat's normal there is the plan's (n = +-l2_perp of the pose: a unit vector, so the
+    # distance is the angle between them for small angles [rad])
+    out["same normal"] = math.hypot(sim.contact_normal[0] - plan.contact_normal[0],
+                                    sim.contact_normal[1] - plan.contact_normal[1])
     out["(14) approaching contact"] = max(0.0, sim.v_n)
     out["target error"] = sim.target_error
     return out
@@ -187,7 +192,8 @@ def verify_plan(problem, plan: Plan) -> Plan:
     A plan that is not ok comes back unchanged."""
     if not plan.ok:
         return plan
-    if not all(math.isfinite(v) for v in (*plan.theta, *plan.theta_dot, plan.tau, plan.tau1, plan.tau2, plan.t_hit)):
+    if not all(math.isfinite(v) for v in (*plan.theta, *plan.theta_dot, plan.tau, plan.tau1, plan.tau2, plan.t_hit,
+                                          *plan.contact_point, *plan.contact_normal)):
         return replace(plan, status=Status.CHECK_FAILED, reason="the plan has non-finite values")
     sim = resimulate(problem, plan.t_hit, plan.theta, plan.theta_dot)
     plan = replace(plan, object_velocity_after=tuple(float(v) for v in sim.velocity_after),
