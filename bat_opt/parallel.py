@@ -17,6 +17,8 @@ from typing import Callable, Sequence
 
 from tqdm import tqdm
 
+from bat_opt.extras import require
+
 SCHEDULER_LOCAL = "local"
 #: how long a connection to a scheduler address may take [s]
 CONNECT_TIMEOUT = 10.0
@@ -65,7 +67,9 @@ def run_tasks(fn: Callable, tasks: Sequence, scheduler: str = SCHEDULER_LOCAL, w
                 out.append(fn(t))
                 bar.update()
             return out
-        from dask.distributed import Client, LocalCluster, as_completed
+        distributed = require("dask.distributed", f"a local cluster (--workers {workers})" if scheduler == SCHEDULER_LOCAL
+                              else f"a Dask scheduler (--scheduler {scheduler})")
+        Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
 
         cluster = None
         if scheduler == SCHEDULER_LOCAL:

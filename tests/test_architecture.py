@@ -82,7 +82,8 @@ def _layer(module: str) -> str:
 #: layer -> the layers it may import (docs/architecture.md)
 ALLOWED = {
     "model": {"model"},
-    "parallel": set(),
+    "extras": set(),
+    "parallel": {"extras"},
     "codegen": set(),
     "kernels": {"model", "codegen"},
     "problem": {"model"},
@@ -91,12 +92,12 @@ ALLOWED = {
     "candidates": {"model", "problem", "plan", "kernels"},
     "planners": {"model", "problem", "plan", "verify", "candidates", "planners"},
     "formulations": {"model", "problem", "plan", "verify", "candidates", "planners.base", "codegen", "formulations"},
-    "trajectory": {"model", "problem", "plan", "verify", "trajectory"},
-    "sim": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "kernels", "sim"},
+    "trajectory": {"model", "problem", "plan", "verify", "trajectory", "extras"},
+    "sim": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "kernels", "sim", "extras"},
     "analysis": {"model", "problem", "plan", "verify", "planners", "trajectory", "parallel", "sim", "analysis"},
     "plotting": {"model", "problem", "plan", "verify", "candidates", "planners", "trajectory", "sim", "plotting"},
     "cli": {"model", "problem", "plan", "verify", "candidates", "planners", "trajectory", "sim", "analysis",
-            "plotting", "parallel", "cli", "bat_opt"},
+            "plotting", "parallel", "cli", "bat_opt", "extras"},
     "bat_opt": {"model", "problem", "plan", "verify", "planners"},
     "__main__": {"cli"},
 }

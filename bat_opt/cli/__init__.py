@@ -15,6 +15,7 @@ import numpy as np
 from bat_opt import __version__
 from bat_opt.cli import compare, export, poses, simulate, solve, sweep
 from bat_opt.cli.common import EXIT_OK, EXIT_USAGE, Parser, UsageError
+from bat_opt.extras import MissingExtra
 from bat_opt.parallel import SchedulerError
 from bat_opt.planners import PlannerError
 from bat_opt.problem import ProblemError
@@ -45,7 +46,7 @@ def main(argv=None) -> int:
             code = run(args)
             sys.stdout.flush()
         return code
-    except (ProblemError, PlannerError, UsageError) as e:
+    except (ProblemError, PlannerError, UsageError, MissingExtra) as e:
         print(f"bat-opt: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except SchedulerError as e:

@@ -114,9 +114,9 @@ def check_bag_path(flag: str, path) -> Path | None:
 def _write_bag(out, problem, plan, cmd) -> None:
     """The bag at ``out`` (bat_opt.trajectory.rosbag.write_bag: a temporary directory renamed into
     place); a failed write leaves no directory and is a one-line UsageError."""
-    from rosbags.rosbag2 import WriterError
+    from bat_opt.trajectory.rosbag import write_bag     # first: a missing rosbags is one line (bat_opt.extras)
 
-    from bat_opt.trajectory.rosbag import write_bag
+    from rosbags.rosbag2 import WriterError
 
     try:
         write_bag(out, problem, plan, cmd)

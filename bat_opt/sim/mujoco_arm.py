@@ -26,11 +26,13 @@ import time
 from dataclasses import dataclass, field, replace
 from typing import Callable
 
-import mujoco
 import numpy as np
 
+from bat_opt.extras import require
 from bat_opt.model.arm import Arm
 from bat_opt.model.constants import GRAVITY
+
+mujoco = require("mujoco", "the MuJoCo arm of the realistic truth ([sim] arm = \"mujoco\")")
 
 #: WAM joints 2 and 4 as the planar theta1, theta2: the drives' reflected rotor inertia [kg m^2].
 #: Barrett's WAM inertial specification: total drive inertia at the output 0.094428 kg m^2 for

@@ -31,9 +31,14 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-from rosbags.highlevel import AnyReader
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.typesys import Stores, get_typestore
+
+from bat_opt.extras import require
+
+require("rosbags", "a ROS 2 bag (export --format rosbag2)")
+
+from rosbags.highlevel import AnyReader  # noqa: E402  (after the one-line message of a missing extra)
+from rosbags.rosbag2 import StoragePlugin, Writer  # noqa: E402
+from rosbags.typesys import Stores, get_typestore  # noqa: E402
 
 from bat_opt.trajectory.commands import Commands
 from bat_opt.trajectory.export import meta, time_from_start, wam_arrays, wam_torques
