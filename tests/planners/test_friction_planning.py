@@ -244,3 +244,52 @@ def test_discretised_states_reach_the_brute_force_minimum_at_their_pose(f, mu, t
         assert e_plan >= e_bf - 0.02, (key, e_plan, e_bf)
         compared += 1
     assert compared >= 2
+
+
+@pytest.mark.parametrize("name,mu", [(None, 0.3), ("fig7_polygon.toml", 0.4), ("capsule.toml", 0.3),
+                                     ("fig8b_hexagon.toml", 0.1)])
+def test_the_frictional_resimulation_is_impulse_momentum_by_hand(name, mu):
+    """Bug caught: the re-simulation's spin change with its sign flipped (omega+ 17.07 -> 2.93
+    rad/s on the default problem at mu = 0.3 passed the suite: the target check sees only the
+    centre's velocity), the tangential impulse along -t, or the impulse's lever arm taken from
+    the bat's side. Reference, sharing nothing with bat_opt.verify: the drag-free throw's state at
+    t_hit written out, K = I/m_o + r_perp r_perp^T / sigma_o + J M^-1 J^T with M and J of the
+    bodies (test_properties' hand_mass_matrix and hand_contact_jacobian), the stepped impact for
+    P, then V+ = V + P / m_o and omega+ = omega + (r x P) / sigma_o. Checked as well by the
+    angular momentum about the contact point, which the impulse cannot change:
+    sigma_o omega + m_o (c - p) x V is the same before and after."""
+    from test_properties import hand_contact_jacobian, hand_mass_matrix
+
+    P = with_mu(default_problem() if name is None else load_problem(EXAMPLES / name), mu)
+    plan = get_planner("discretised").solve(P)
+    assert plan.ok
+    fl = P.flight
+    t, g = plan.t_hit, P.model.gravity
+    c = np.array([fl.position[0] + fl.velocity[0] * t, fl.position[1] + fl.velocity[1] * t - 0.5 * g * t * t])
+    V = np.array([fl.velocity[0], fl.velocity[1] - g * t])
+    w = fl.angular_velocity
+    p, n = np.array(plan.contact_point), np.array(plan.contact_normal)
+    tt = np.array([-n[1], n[0]])
+    r = p - c
+    rp = np.array([-r[1], r[0]])
+    (th1, th2), qd = plan.theta, np.array(plan.theta_dot)
+    a = float(np.hypot(*(p - P.arm.l1 * np.array([np.cos(th1), np.sin(th1)]))))
+    J = hand_contact_jacobian(P.arm, th1, th2, a)
+    m_o, s_o = P.object.mass, P.object.inertia
+    K = np.eye(2) / m_o + np.outer(rp, rp) / s_o + J @ np.linalg.solve(hand_mass_matrix(P.arm, th1, th2), J.T)
+    u = V + w * rp - J @ qd
+    B = np.stack([n, tt])
+    p_n, p_t = stepped_impact(u @ n, u @ tt, B @ K @ B.T, mu, P.task.restitution)
+    assert abs(p_t) > 0.05 * abs(p_n)       # friction matters here: the spin is not the frictionless one
+    Pv = p_n * n + p_t * tt
+    V2, w2 = V + Pv / m_o, w + (r[0] * Pv[1] - r[1] * Pv[0]) / s_o
+    sim = resimulate(P, plan.t_hit, plan.theta, plan.theta_dot)
+    # the stepped impact is exact on each straight segment: rounding only (1e-13 measured)
+    assert sim.impulse == pytest.approx(p_n, rel=1e-9) and sim.impulse_t == pytest.approx(p_t, rel=1e-9, abs=1e-12)
+    np.testing.assert_allclose(sim.velocity_after, V2, rtol=1e-9)
+    assert sim.angular_velocity_after == pytest.approx(w2, rel=1e-9)
+    L = lambda V_, w_: s_o * w_ + m_o * ((c - p)[0] * V_[1] - (c - p)[1] * V_[0])
+    assert L(np.array(sim.velocity_after), sim.angular_velocity_after) == pytest.approx(L(V, w), rel=1e-9, abs=1e-12)
+    # and the spin change is far from rounding: a flipped sign would miss by 2 |dw|
+    assert abs(w2 - w) > 1.0
+    assert plan.object_angular_velocity_after == pytest.approx(w2, rel=1e-9)
