@@ -7,6 +7,7 @@ names the key, the value and what is allowed (``object.mass = -1.0: must be > 0 
 
 from __future__ import annotations
 
+import json
 import math
 import tomllib
 
@@ -475,16 +476,42 @@ _TABLES = {"object": _OBJECT, "throw": _THROW, "task": _TASK, "arm": _ARM, "mode
 _REQUIRED_TABLES = ("object", "throw", "task")
 
 
-def _fmt(v) -> str:
-    return repr(v) if isinstance(v, str) else str(v)
+_BARE_KEY = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
+
+
+def toml_value(v) -> str:
+    """``v`` written as TOML writes it (``true``, ``"rigid"``, ``[1.5, 0.1]``, ``nan``,
+    ``{a = 1}``): errors echo a problem file's value in the language the user wrote it in, not as
+    Python prints it (``True``, ``'rigid'``)."""
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):
+        # a TOML basic string: JSON's escapes (\" \\ \n \t \uXXXX) are TOML's
+        return json.dumps(v, ensure_ascii=False)
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, (list, tuple)):
+        return "[" + ", ".join(toml_value(x) for x in v) + "]"
+    if isinstance(v, dict):
+        key = lambda k: k if k and set(k) <= _BARE_KEY else toml_value(str(k))
+        return "{" + ", ".join(f"{key(k)} = {toml_value(x)}" for k, x in v.items()) + "}"
+    if hasattr(v, "isoformat"):   # TOML's dates and times (tomllib: datetime, date, time)
+        return v.isoformat()
+    return str(v)
 
 
 def _number(key, v, integer=False):
     if isinstance(v, bool) or not isinstance(v, (int, float)) or (integer and not isinstance(v, int)):
         want = "an integer" if integer else "a number"
-        raise ProblemError(f"{key} = {_fmt(v)}: must be {want}")
+        raise ProblemError(f"{key} = {toml_value(v)}: must be {want}")
     if not math.isfinite(v):
-        raise ProblemError(f"{key} = {_fmt(v)}: must be finite")
+        raise ProblemError(f"{key} = {toml_value(v)}: must be finite")
     return int(v) if integer else float(v)
 
 
@@ -495,22 +522,22 @@ def _coerce(key, kind, v):
         return _number(key, v, integer=True)
     if kind == "bool":
         if not isinstance(v, bool):
-            raise ProblemError(f"{key} = {_fmt(v)}: must be true or false")
+            raise ProblemError(f"{key} = {toml_value(v)}: must be true or false")
         return v
     if kind == "str":
         if not isinstance(v, str):
-            raise ProblemError(f"{key} = {_fmt(v)}: must be a string")
+            raise ProblemError(f"{key} = {toml_value(v)}: must be a string")
         return v
     if kind in ("vec2", "range"):
         if not isinstance(v, (list, tuple)) or len(v) != 2:
-            raise ProblemError(f"{key} = {_fmt(v)}: must be a list of 2 numbers")
+            raise ProblemError(f"{key} = {toml_value(v)}: must be a list of 2 numbers")
         out = tuple(_number(f"{key}[{i}]", x) for i, x in enumerate(v))
         if kind == "range" and not out[0] < out[1]:
-            raise ProblemError(f"{key} = {_fmt(v)}: must be [low, high] with low < high")
+            raise ProblemError(f"{key} = {toml_value(v)}: must be [low, high] with low < high")
         return out
     if kind == "vertices":
         if not isinstance(v, (list, tuple)) or len(v) < 3:
-            raise ProblemError(f"{key} = {_fmt(v)}: must be a list of at least 3 [x, y] pairs")
+            raise ProblemError(f"{key} = {toml_value(v)}: must be a list of at least 3 [x, y] pairs")
         return tuple(_coerce(f"{key}[{i}]", "vec2", p) for i, p in enumerate(v))
     raise AssertionError(kind)
 
@@ -519,7 +546,7 @@ def _values(data, table: str, schema: dict) -> dict:
     """The validated values of one table: unknown keys, missing required keys, kinds and checks
     are errors that name the key, the value and what is allowed."""
     if not isinstance(data, dict):
-        raise ProblemError(f"{table} = {_fmt(data)}: must be a table")
+        raise ProblemError(f"{table} = {toml_value(data)}: must be a table")
     unknown = sorted(set(data) - set(schema))
     if unknown:
         raise ProblemError(f"{table}.{unknown[0]}: unknown key; allowed keys are {', '.join(schema)}")
@@ -531,7 +558,7 @@ def _values(data, table: str, schema: dict) -> dict:
             continue
         v = _coerce(f"{table}.{key}", kind, data[key])
         if not check(v):
-            raise ProblemError(f"{table}.{key} = {_fmt(data[key])}: {msg(v) if callable(msg) else msg}")
+            raise ProblemError(f"{table}.{key} = {toml_value(data[key])}: {msg(v) if callable(msg) else msg}")
         out[key] = v
     return out
 
@@ -561,10 +588,36 @@ def _object(data) -> ObjectSpec:
     try:
         shape = cls.from_keys(**{k: values[k] for k in cls.keys})
     except ShapeError as e:
-        v = values[e.key]
-        shown = [list(p) for p in v] if cls.keys[e.key] == "vertices" else _fmt(data[e.key])
-        raise ProblemError(f"object.{e.key} = {shown}: {e.why}") from None
+        raise ProblemError(f"object.{e.key} = {toml_value(data[e.key])}: {e.why}") from None
+    for key, kind in cls.keys.items():
+        if kind == "vertices":
+            _check_centre_inside(key, data[key], values[key])
     return ObjectSpec(shape, values["mass"], values["inertia"])
+
+
+def _check_centre_inside(key, given, vertices) -> None:
+    """The vertices are measured from the object's centre of mass, which must lie strictly inside
+    the polygon: sigma_o is its inertia about that point, the impact's lever arms r_o run from it
+    to the contact, and the bounding radius (the reach test) is measured from it. (Convex and
+    counter-clockwise: the centre is inside iff it is on the left of every edge.)"""
+    v = [tuple(p) for p in vertices]
+    n = len(v)
+    left = [(v[(i + 1) % n][0] - v[i][0]) * (0.0 - v[i][1]) - (v[(i + 1) % n][1] - v[i][1]) * (0.0 - v[i][0])
+            for i in range(n)]
+    if min(left) > 0:
+        return
+    # the area centroid: where a uniform plate's centre of mass is, the shift that fixes the usual
+    # mistake (vertices measured from a corner)
+    a = cx = cy = 0.0
+    for i in range(n):
+        (x0, y0), (x1, y1) = v[i], v[(i + 1) % n]
+        c = x0 * y1 - x1 * y0
+        a, cx, cy = a + c, cx + (x0 + x1) * c, cy + (y0 + y1) * c
+    cx, cy = cx / (3 * a), cy / (3 * a)
+    where = "on its boundary" if min(left) == 0 else "outside it"
+    raise ProblemError(f"object.{key} = {toml_value(given)}: must be measured from the object's centre of mass, which "
+                       f"must lie inside the polygon; the origin [0, 0] is {where} (a uniform plate's centre of "
+                       f"mass is its centroid [{cx:.6g}, {cy:.6g}]: subtract it from every vertex)")
 
 
 _OBJECT_COMMON = ("shape", "mass", "inertia")
@@ -575,10 +628,10 @@ def check_friction(problem: Problem) -> Problem:
     is frictionless, and the follow-through check (``brake``) takes a normal impulse only."""
     mu = problem.task.friction
     if mu > 0 and problem.model.impact == "paper":
-        raise ProblemError(f"task.friction = {_fmt(mu)}: the \"paper\" impact model is frictionless; "
+        raise ProblemError(f"task.friction = {toml_value(mu)}: the \"paper\" impact model is frictionless; "
                            f"use model.impact = \"rigid\" with friction, or friction = 0")
     if mu > 0 and problem.planner.brake:
-        raise ProblemError(f"task.friction = {_fmt(mu)}: planner.brake (the follow-through check) is not "
+        raise ProblemError(f"task.friction = {toml_value(mu)}: planner.brake (the follow-through check) is not "
                            f"available with friction yet; use friction = 0 or brake = false")
     return problem
 
@@ -615,7 +668,7 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     check_friction(problem)
     d = math.hypot(*task.target)
     if d <= arm.reach:
-        raise ProblemError(f"task.target = {list(task.target)}: must be farther from J1 than the bat reaches "
+        raise ProblemError(f"task.target = {toml_value(task.target)}: must be farther from J1 than the bat reaches "
                            f"({arm.reach:.3f} m; it is {d:.3f} m): the object would fly back through the arm's "
                            f"workspace, and the planner does not model collisions with the arm")
     a, b = problem.theta2_limits
@@ -638,6 +691,9 @@ def problem_data(path=None) -> dict:
         raise ProblemError(f"{path}: cannot read ({e.strerror})") from None
     except UnicodeDecodeError:
         raise ProblemError(f"{path}: not a UTF-8 text file") from None
+    # a byte-order mark (some Windows editors write one) is no part of the TOML: tomllib would
+    # call it an invalid statement at line 1, column 1
+    text = text.removeprefix("\ufeff")
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
@@ -645,8 +701,13 @@ def problem_data(path=None) -> dict:
 
 
 def load_problem(path) -> Problem:
-    """Read and validate a problem file (TOML)."""
-    return problem_from_dict(problem_data(path), name=Path(path).stem)
+    """Read and validate a problem file (TOML); an error names the file (a command may read
+    several: compare)."""
+    data = problem_data(path)
+    try:
+        return problem_from_dict(data, name=Path(path).stem)
+    except ProblemError as e:
+        raise ProblemError(f"{path}: {e}") from None
 
 
 DEFAULT_PROBLEM = "default.toml"

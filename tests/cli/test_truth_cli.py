@@ -27,7 +27,7 @@ def with_sim(tmp_path, text):
     ("frame_jitter = 0.01", "sim.frame_jitter = 0.01: must be at most 0.005 s"),
     ("drop = 1.0", "sim.drop = 1.0: must be in [0, 1)"),
     ("mu = 11", "sim.mu = 11: must be at most 10"),
-    ('arm = "mujoco-typo"', "sim.arm = 'mujoco-typo': must be one of \"ideal\""),
+    ('arm = "mujoco-typo"', 'sim.arm = "mujoco-typo": must be one of "ideal"'),
     ("arm = 1", "sim.arm = 1: must be a string"),
     ("latency = 1", "sim.latency: unknown key; allowed keys are arm, drag_spread"),
 ])

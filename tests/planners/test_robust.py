@@ -366,7 +366,7 @@ def test_a_bad_selection_is_one_line_naming_key_value_and_choices():
     data.setdefault("planner", {})["selection"] = "safest"
     with pytest.raises(ProblemError) as e:
         problem_from_dict(data)
-    assert str(e.value) == 'planner.selection = \'safest\': must be one of "min-energy", "robust"'
+    assert str(e.value) == 'planner.selection = "safest": must be one of "min-energy", "robust"'
 
 
 @pytest.mark.parametrize("obj,arm,why", [
