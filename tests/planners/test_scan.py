@@ -1,6 +1,9 @@
 """The discretised scan's choice of hit time, against brute force over the hit-time grid.
 
-Every grid time of bat_opt.candidates.scan_times is planned on its own
+The grid is built here, not by bat_opt.candidates.scan_times (which it checks): every multiple k dt
+of the time step from the first one at or after tau_p + dt (Algorithm 1 starts one step after
+planning ends) at which the object's centre is within the problem's reach radius of J1, the
+distance evaluated at each multiple. Every grid time is planned on its own
 (bat_opt.planners.discretised.plan(P, hit_time=t), one hit time, min_feasible = 1, which reports
 how many feasible states that hit time has). From those per-time plans, written out here:
 
@@ -27,13 +30,39 @@ PROBLEMS = {
 MIN_FEASIBLE = (1, 2, 3)
 
 
+def grid_times(P, horizon=3.0):
+    """The hit-time grid of the scan, by brute force: the multiples k dt [s] with k dt >= tau_p + dt
+    at which the centre of P's flight is within P.reach_radius of J1 (each multiple tested; no
+    bisection, no window)."""
+    dt = P.planner.time_step
+    t = dt * np.arange(int(horizon / dt) + 1)
+    x, y = (np.asarray(v) for v in P.flight.at(t)[:2])
+    keep = (t >= P.task.planning_latency + dt - 1e-12) & (np.hypot(x, y) <= P.reach_radius)
+    return t[keep]
+
+
+@pytest.mark.parametrize("name", PROBLEMS)
+def test_scan_times_are_the_brute_force_grid(name):
+    """Bug caught: the scan dropping its last hit time (an off-by-one in the count of grid times),
+    starting one step late or early, or leaving the whole-step grid. scan_times against the grid
+    of every multiple of the time step inside the reach disc (grid_times), and the grid is one
+    interval of consecutive multiples (so a window is the right description of it)."""
+    P = PROBLEMS[name]
+    want = grid_times(P)
+    got, window = scan_times(P)
+    assert window is not None and len(want) > 10
+    assert len(got) == len(want), (got[[0, -1]], want[[0, -1]])
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(np.diff(want), P.planner.time_step, rtol=1e-9)
+
+
 @pytest.fixture(scope="module")
 def per_time():
-    """name -> (grid times, per-time plans with min_feasible = 1)."""
+    """name -> (grid times, per-time plans with min_feasible = 1), on the brute-force grid."""
     out = {}
     for name, P in PROBLEMS.items():
-        times, window = scan_times(P)
-        assert window is not None and len(times) > 10
+        times = grid_times(P)
+        assert len(times) > 10
         one = P.with_settings(min_feasible=1)
         plans = [discretised.plan(one, hit_time=float(t)) for t in times]
         assert not any(p.status is Status.CHECK_FAILED for p in plans), name
@@ -93,3 +122,31 @@ def test_the_grid_exercises_the_threshold(per_time):
         assert any(exact), m
     counts = [p.feasible_states for _, plans in per_time.values() for p in plans if p.ok]
     assert min(counts) == 1
+
+
+def test_each_elimination_count_is_the_condition_it_names():
+    """Bug caught: the scan's counts for "(18) bat length" and "Theta_2" swapped (in the IK's
+    codes or in the mapping of codes to names): every elimination count of a failed plan's reason
+    would name the wrong condition. Over the default problem's scan both remove configurations;
+    with a bat from J2 on that reaches 3 m (l2 = 0, lb = 3: every point of link 2's line within the
+    arm's reach is on the bat) "(18) bat length" removes none, and with Theta_2 = [-3.2, 3.2] (longer
+    than 2 pi: every elbow angle has a representative) "Theta_2" removes none; the conditions
+    before them are unchanged."""
+    from dataclasses import replace
+
+    from bat_opt.candidates import evaluate
+
+    P = default_problem()
+    times, _ = scan_times(P)
+
+    def counts(Q):
+        return {k: int(np.sum(v)) for k, v in evaluate(Q, times, velocities=False).removed.items()}
+
+    base = counts(P)
+    assert base["(18) bat length"] > 100 and base["Theta_2"] > 100, base
+    long_bat = counts(replace(P, arm=replace(P.arm, l2=0.0, lb=3.0)))
+    wide = counts(replace(P, arm=replace(P.arm, theta2_range=(-3.2, 3.2))))
+    assert long_bat["(18) bat length"] == 0 and long_bat["Theta_2"] > 0, long_bat
+    assert wide["Theta_2"] == 0 and wide["(18) bat length"] == base["(18) bat length"], wide
+    for name in ("(19) reachability", "(14) v_bn > v_on, flight time > 0", "Theta_1"):
+        assert long_bat[name] == wide[name] == base[name], name
