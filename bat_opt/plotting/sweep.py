@@ -1,39 +1,120 @@
-"""A parameter study's success rate against each swept parameter, with 95 % intervals."""
+"""A parameter study's success rate against each swept parameter, with 95 % intervals, and the
+planned fraction the rate is counted over."""
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from matplotlib.figure import Figure
 
+_LENGTH, _MASS, _INERTIA, _ANGLE = "m", "kg", "kg m^2", "rad"
+#: the unit of every numeric problem key ("-": dimensionless), for the sweep's axes; string and
+#: boolean keys (a category) have none. bat_opt.problem's schema is the list of keys
+#: (tests/plotting/test_sweep_plot.py checks that every numeric key has its unit here)
+UNITS = {
+    **{f"object.{k}": _LENGTH for k in ("semi_axes", "radius", "vertices", "half_length")},
+    "object.mass": _MASS, "object.inertia": _INERTIA,
+    "throw.position": _LENGTH, "throw.velocity": "m/s", "throw.angle": _ANGLE, "throw.angular_velocity": "rad/s",
+    "task.target": _LENGTH, "task.restitution": "-", "task.friction": "-", "task.initial_pose": _ANGLE,
+    "task.planning_latency": "s", "task.hit_time": "s",
+    **{f"arm.{k}": _LENGTH for k in ("l1", "l2", "lb", "d1", "d2", "db")},
+    **{f"arm.{k}": _MASS for k in ("m1", "m2", "mb")},
+    **{f"arm.{k}": _INERTIA for k in ("sigma1", "sigma2", "sigmab")},
+    "arm.theta1_range": _ANGLE, "arm.theta2_range": _ANGLE, "arm.omega": "rad/s", "arm.phi": "rad/s^2",
+    "arm.jerk": "rad/s^3", "arm.torque": "N m",
+    "model.gravity": "m/s^2",
+    "planner.samples": "-", "planner.vertex_normals": "-", "planner.time_step": "s", "planner.min_feasible": "-",
+    "wam.rate": "Hz", **{f"wam.{k}": _ANGLE for k in ("joint1", "joint3", "mirrored_joint3", "joint2_offset",
+                                                      "joint4_offset")},
+    "wam.joint2_sign": "-", "wam.joint4_sign": "-",
+    "sim.drag_spread": "-", "sim.magnus": "-", "sim.camera_latency": "frames", "sim.calibration_offset": _LENGTH,
+    "sim.calibration_rotation": _ANGLE, "sim.frame_jitter": "s", "sim.drop": "-", "sim.mu": "-",
+}
+#: markers and line styles of the series, in turn, so that series with equal values stay apart
+MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
+LINESTYLES = ("-", "--", ":", "-.")
+#: the sideways offset between neighbouring series, as a fraction of the smallest step between
+#: the swept values (of 1 on a category axis or with one value)
+DODGE = 0.06
+
+
+def axis_label(name: str, categorical: bool = False) -> str:
+    """The x-axis label of swept key ``name``: with its unit from :data:`UNITS`, none for a
+    category."""
+    unit = UNITS.get(name)
+    return name if categorical or unit is None else f"{name} [{unit}]"
+
+
+def _distinct(xs) -> list:
+    """The values in first-seen order, once each (lists too: a swept target is a list)."""
+    out = []
+    for x in xs:
+        if x not in out:
+            out.append(x)
+    return out
+
+
+def _numeric(xs) -> bool:
+    return all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs)
+
 
 def plot_sweep(rows, names) -> Figure:
-    """One panel per swept parameter ``names``: the success rate of the planned throws [%] of
-    every combination against that parameter's value, the other parameters as separate lines,
-    with the 95 % Wilson interval as error bars. ``rows`` are bat_opt.analysis.sweep.run's."""
-    fig = Figure(figsize=(5.0 * len(names), 3.8), layout="constrained")
-    axes = fig.subplots(1, len(names), squeeze=False)[0]
-    for ax, name in zip(axes, names):
+    """One column per swept parameter ``names``: the success rate of the planned throws [%] of
+    every combination against that parameter's value, with its 95 % Wilson interval as error bars
+    (top), and the fraction of the throws that had a plan [%] (bottom); the other parameters'
+    combinations are separate series, each with its own marker and line style (markers only on
+    a category axis) and moved sideways by a little (:data:`DODGE`) so that equal values do not
+    hide one another. A legend names a
+    series in the first panel where it has a point; a series without any point is in no legend.
+    ``rows`` are bat_opt.analysis.sweep.run's."""
+    fig = Figure(figsize=(5.0 * len(names), 5.6), layout="constrained")
+    axes = fig.subplots(2, len(names), squeeze=False, sharex="col", height_ratios=(2.0, 1.0))
+    values = {name: _distinct(r["params"][name] for r in rows) for name in names}
+    for col, name in enumerate(names):
+        top, bottom = axes[0][col], axes[1][col]
         others = [n for n in names if n != name]
         groups = {}
         for r in rows:
             groups.setdefault(tuple(r["params"][o] for o in others), []).append(r)
-        for key, rs in groups.items():
+        numeric = _numeric(values[name])
+        if numeric:
+            v = np.unique(np.asarray(values[name], dtype=float))
+            step = float(np.min(np.diff(v))) if len(v) > 1 else (abs(float(v[0])) or 1.0)
+        else:
+            step = 1.0
+        dodge = min(DODGE, 0.5 / len(groups)) * step
+        named = set()
+        for i, (key, rs) in enumerate(groups.items()):
             xs = [r["params"][name] for r in rs]
-            numeric = all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs)
-            pos = np.asarray(xs, dtype=float) if numeric else np.arange(len(xs))
+            pos = np.asarray(xs, dtype=float) if numeric else np.array([values[name].index(x) for x in xs], float)
+            pos = pos + (i - (len(groups) - 1) / 2) * dodge
             y = np.array([100 * r["success_rate"] for r in rs], dtype=float)
             lo = np.array([100 * r["ci95"][0] for r in rs], dtype=float)
             hi = np.array([100 * r["ci95"][1] for r in rs], dtype=float)
+            frac = np.array([100 * r["planned"] / r["throws"] if r["throws"] else math.nan for r in rs], dtype=float)
             label = ", ".join(f"{o}={v}" for o, v in zip(others, key)) or None
-            ax.errorbar(pos, y, yerr=[y - lo, hi - y], marker="o", capsize=3, label=label)
-            if not numeric:
-                ax.set_xticks(pos, [str(x) for x in xs])
-        ax.set_xlabel(name)
-        ax.set_ylabel("success of planned throws [%]")
-        ax.set_ylim(0, 100)
-        ax.grid(True, alpha=0.3)
-        if others:
-            ax.legend(fontsize=7)
-    fig.suptitle(f"success (< 0.1 m from the target) with 95 % intervals, {rows[0]['throws']} throws each",
+            # categories are not joined by lines (there is nothing between them)
+            style = dict(marker=MARKERS[i % len(MARKERS)], color=f"C{i % 10}", capsize=3,
+                         linestyle=LINESTYLES[i % len(LINESTYLES)] if numeric else "none")
+            has_rate = bool(np.isfinite(y).any())
+            top.errorbar(pos, y, yerr=[y - lo, hi - y], label=label if has_rate else None, **style)
+            if label and has_rate:
+                named.add(label)
+            late = label if label and label not in named and np.isfinite(frac).any() else None
+            bottom.errorbar(pos, frac, label=late, **style)
+        if not numeric:
+            bottom.set_xticks(range(len(values[name])), [str(x) for x in values[name]])
+        bottom.set_xlabel(axis_label(name, not numeric))
+        top.set_ylabel("success of planned throws [%]")
+        bottom.set_ylabel("planned [% of throws]")
+        for ax in (top, bottom):
+            ax.set_ylim(-4, 104)
+            ax.grid(True, alpha=0.3)
+            if ax.get_legend_handles_labels()[1]:
+                ax.legend(fontsize=7)
+    fig.suptitle(f"success (< 0.1 m from the target) of the planned throws with 95 % Wilson intervals,\n"
+                 f"and the fraction of the throws planned; {rows[0]['throws']} throws each"
+                 + ("; series moved sideways a little to stay apart" if len(names) > 1 else ""),
                  fontsize=9)
     return fig

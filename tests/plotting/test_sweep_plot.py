@@ -1,0 +1,99 @@
+"""bat-opt sweep's figure: units on its axes, the planned fraction beside the success rate, a
+legend only for what was drawn, and series with equal values that stay apart (issue 19)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from bat_opt import problem as schema
+from bat_opt.analysis.sweep import wilson
+from bat_opt.plotting.sweep import UNITS, plot_sweep
+
+
+def _row(params, planned, success, throws=10):
+    lo, hi = wilson(success, planned)
+    return {"params": params, "throws": throws, "planned": planned, "success": success,
+            "success_rate": success / planned if planned else math.nan, "ci95": [lo, hi]}
+
+
+@pytest.fixture(scope="module")
+def rows():
+    """restitution x impact model: "paper" planned nothing at all (a series without a success
+    point); "rigid" and "rigid2" have equal values everywhere (series that could hide each other)."""
+    out = []
+    for e in (0.4, 0.7, 1.0):
+        out.append(_row({"task.restitution": e, "model.impact": "rigid"}, 8, 6))
+        out.append(_row({"task.restitution": e, "model.impact": "rigid2"}, 8, 6))
+        out.append(_row({"task.restitution": e, "model.impact": "paper"}, 0, 0))
+    return out
+
+
+def _series(ax):
+    """(label, x, y, marker, linestyle) of each errorbar series drawn on ``ax``."""
+    out = []
+    for c in ax.containers:
+        line = c.lines[0]
+        out.append((c.get_label(), np.asarray(line.get_xdata(), float), np.asarray(line.get_ydata(), float),
+                    line.get_marker(), line.get_linestyle()))
+    return out
+
+
+def test_axes_carry_units_and_the_planned_fraction(rows):
+    """Bug caught: axes without units (a restitution or a rate read off as a bare number), and
+    a success rate shown without the fraction of throws it is counted over (the "100 %" of 45
+    planned throws out of 500 reads as 100 % of the throws)."""
+    fig = plot_sweep(rows, ["task.restitution", "model.impact"])
+    top, bottom = fig.axes[0], fig.axes[2]            # the restitution column: success, planned fraction
+    assert bottom.get_xlabel() == "task.restitution [-]"
+    assert top.get_ylabel() == "success of planned throws [%]"
+    assert bottom.get_ylabel() == "planned [% of throws]"
+    planned = {lab: y for lab, _, y, _, _ in _series(bottom)}
+    # every series' planned fraction is drawn, the one that planned nothing at 0 %
+    assert len(_series(bottom)) == 3
+    ys = sorted(tuple(y) for y in planned.values())
+    assert ys == [(0.0, 0.0, 0.0), (80.0, 80.0, 80.0), (80.0, 80.0, 80.0)]
+    # the category axis (model.impact) has no unit and names its values
+    assert fig.axes[3].get_xlabel() == "model.impact"
+    assert [t.get_text() for t in fig.axes[3].get_xticklabels()] == ["rigid", "rigid2", "paper"]
+
+
+def test_no_legend_entry_for_a_series_without_points(rows):
+    """Bug caught: a legend that names a series of which no point was drawn (every success rate
+    NaN: nothing planned), so the reader looks for a line that is not there."""
+    fig = plot_sweep(rows, ["task.restitution", "model.impact"])
+    top = next(ax for ax in fig.axes if ax.get_ylabel().startswith("success"))   # the restitution column's
+    top_labels = [t.get_text() for t in top.get_legend().get_texts()]
+    assert sorted(top_labels) == ["model.impact=rigid", "model.impact=rigid2"]
+    bottom = fig.axes[2]
+    # the series with no success point is named where it has points (its 0 % planned), once
+    assert [t.get_text() for t in bottom.get_legend().get_texts()] == ["model.impact=paper"]
+    for ax in fig.axes:
+        for lab, x, y, _, _ in _series(ax):
+            if not lab.startswith("_"):
+                assert np.isfinite(y).any(), (lab, y)
+
+
+def test_series_with_equal_values_do_not_hide_each_other(rows):
+    """Bug caught: two series with the same values drawn on top of each other (same positions,
+    same marker, same line), so one of them is invisible."""
+    fig = plot_sweep(rows, ["task.restitution", "model.impact"])
+    for ax in fig.axes:
+        drawn = _series(ax)
+        for i in range(len(drawn)):
+            for j in range(i + 1, len(drawn)):
+                a, b = drawn[i], drawn[j]
+                assert (a[3], a[4]) != (b[3], b[4]), "the same marker and line style"
+                assert not np.array_equal(a[1], b[1]), "the same x positions"
+    # the sideways offset is small: every point stays within 15 % of a step of its value (0.3)
+    for _, x, _, _, _ in _series(fig.axes[0]):
+        assert np.max(np.abs(x - np.array([0.4, 0.7, 1.0]))) < 0.15 * 0.3
+
+
+def test_every_numeric_problem_key_has_a_unit():
+    """Bug caught: a numeric key added to the problem schema without its unit, which the sweep's
+    axis would then show bare."""
+    numeric = {f"{t}.{k}" for t, table in schema._TABLES.items() for k, (kind, _, _) in table.items()
+               if kind not in ("str", "bool")}
+    assert numeric - set(UNITS) == set()
+    assert set(UNITS) - numeric == set(), "a unit for a key the schema does not have"
