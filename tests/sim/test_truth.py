@@ -1,6 +1,7 @@
 """The realistic truth (bat_opt.sim.truth, docs/truth.md): the Magnus lift against closed forms,
 each error source alone changing what it should and nothing else, a seed reproducing a run, the
-all-off realistic truth being the ideal one, and the ideal truth unchanged."""
+all-off realistic truth being the ideal one, and the ideal truth reproduced in one process and
+missing no more than its noise explains."""
 
 import math
 from dataclasses import replace
@@ -18,7 +19,6 @@ from bat_opt.sim.truth import RealisticCamera, realistic, throw_truth, with_trut
 
 from conftest import EXAMPLES
 
-#: every realistic source off
 #: every realistic source off, the arm included (the ideal arm is the ideal truth's)
 OFF = Sim(arm="ideal", drag_spread=0.0, magnus=0.0, camera_latency=0.0, calibration_offset=0.0,
           calibration_rotation=0.0, frame_jitter=0.0, drop=0.0)
@@ -268,20 +268,132 @@ def test_the_attribution_names_the_first_failing_step(ball):
     assert set(summary["miss_sources"]) <= {"actuation", "no plan"}
 
 
-def test_the_ideal_truth_gives_what_it_gave_before_the_realistic_truth(numpy_path):
-    """The ideal truth's results pinned from the commit before the realistic truth existed
-    (ce94966: `bat-opt simulate examples/fig8a_pingpong.toml --throws 6 --seed 3 --json`), on the
-    numpy path they were recorded with (with the compiled kernels a rate moves by up to 4e-9
-    rad/s in one frame and the loop's later choices with it: the median is not a pin there).
+# --- the ideal truth: unchanged by the realistic plumbing, reproducible, and as good as its noise
+
+#: the per-throw results of a run that two runs of the same code in one process must share
+def _throw_key(o):
+    return (o.planned, o.category, o.target_error, o.t_plan, o.t_hit, o.replans, o.commanded, o.executed,
+            o.estimate_error_at_hit, o.target_error_without_actuation, o.reason,
+            tuple(tuple(f.estimate) for f in o.frames))
+
+
+def test_the_ideal_truth_is_reproduced_by_its_seed_and_by_the_realistic_plumbing_at_all_off(ball):
+    """The ideal truth in both modes, throw by throw and frame by frame: two runs with one seed
+    are equal, and the realistic truth with every source off (the ideal arm, no drop) is the
+    same run. Compared within one process, so the check holds whatever the library versions do
+    to the last bits of a closed loop that re-plans from its own commands (this replaces a pin of
+    the replan median to 1e-9 from ce94966, which today's numpy/scipy moved by 2 %).
     Bug caught: the realistic truth's plumbing (the arm hook, the flight's lift argument, the
-    camera's drop default) changing the ideal truth."""
-    P = load_problem(EXAMPLES / "fig8a_pingpong.toml").with_task(hit_time=None)
-    got = {}
-    for mode in ("plan-once", "replan"):
-        out, _ = simulate(P, 6, seed=3, settings=LoopSettings(mode=mode), progress=False)
-        got[mode] = summarize(out)["median_target_error_m"]
-    assert got["plan-once"] == pytest.approx(0.01047472459140597, rel=1e-9)
-    assert got["replan"] == pytest.approx(0.012863811113338897, rel=1e-9)
+    camera's drop default, the truth's friction) changing the ideal truth; an unseeded draw."""
+    modes = [LoopSettings(mode=m) for m in ("plan-once", "replan")]
+    ideal, _ = simulate_settings(ball, 4, 3, modes, progress=False)
+    again, _ = simulate_settings(ball, 4, 3, modes, progress=False)
+    off, _ = simulate_settings(ball, 4, 3, [replace(s, truth=realistic(OFF, 3)) for s in modes], progress=False)
+    for a, b, c in zip(ideal, again, off):
+        assert [_throw_key(o) for o in a] == [_throw_key(o) for o in b] == [_throw_key(o) for o in c]
+        assert all(o.truth is None for o in a) and all(o.truth == {"drag_factor": 1.0, "magnus_constant": 0.0} for o in c)
+    assert sum(o.planned for o in ideal[1]) >= 3 and any(o.replans > 0 for o in ideal[1])
+
+
+def test_different_seeds_give_different_runs_and_one_worker_equals_two(ball):
+    """simulate with seed 3 on 1 worker and on a 2-worker local cluster: the same throws and
+    outcomes; seed 4: other throws and other outcomes. Bug caught: a seed that does not reach
+    the throws or the camera (every seed the same run: the worker-count tests alone cannot see
+    it), seeds drawn per worker instead of per task, results gathered in completion order."""
+    s = LoopSettings(mode="plan-once")
+    one, h1 = simulate(ball, 2, seed=3, settings=s, progress=False)
+    two, h2 = simulate(ball, 2, seed=3, settings=s, workers=2, progress=False)
+    other, h4 = simulate(ball, 2, seed=4, settings=s, progress=False)
+    assert h1 == h2 and [_throw_key(o) for o in one] == [_throw_key(o) for o in two]
+    assert all(a != b for a, b in zip(h1, h4))
+    assert all(_throw_key(a) != _throw_key(b) for a, b in zip(one, other))
+
+
+def test_a_noiseless_ideal_truth_misses_by_no_more_than_the_loop_accepts(ball):
+    """Noiseless camera, no actuation error, the ideal truth: the filter's model is the true
+    flight, so its estimate is exact to its sigma floor (1e-6 m; measured 1.5e-11 m at the hit),
+    the arm executes the command, and the only miss left is the drag correction's acceptance
+    (a plan is taken once its predicted post-impact miss is below LoopSettings.accept_miss =
+    0.5 mm) plus the predicted flight's RK4 error (h = 10 ms, ~1e-8 m). Every planned throw's
+    target error must be below 0.5 mm (measured: 2.8e-5 .. 9.7e-5 m plan-once, 5e-6 .. 1.7e-4 m
+    replan, 6 throws, seed 3). Bug caught: the truth flying another flight than the filter's model
+    (a drag factor, a lift, a latency leaking into the ideal truth), the plan's hit state not
+    being the executed one, a drag correction that stops before its acceptance."""
+    modes = [LoopSettings.noiseless(mode=m) for m in ("plan-once", "replan")]
+    runs, _ = simulate_settings(ball, 6, 3, modes, progress=False)
+    for out in runs:
+        planned = [o for o in out if o.planned]
+        assert len(planned) >= 4
+        for o in planned:
+            assert o.estimate_error_at_hit < 1e-8
+            assert o.target_error < modes[0].accept_miss, (o.index, o.target_error)
+
+
+def test_the_ideal_truth_misses_within_what_its_noise_explains(ball):
+    """The noisy ideal truth (the camera's 2 mm and 20 mrad, Sec. V's actuation sigmas), both
+    modes, 4 throws: each miss is within what the filter's covariance and the actuation noise
+    explain, at a total false-alarm probability of 1e-3 (Bonferroni over the N planned throws).
+
+    Derivation. In the ideal truth the true flight is the filter's model, so the filter is
+    consistent, or conservative: its white-acceleration process noise (q_accel) adds an
+    uncertainty the true flight does not have. (1) The first plan's prediction of the object's
+    (x, y, vx, vy) at the hit, the plan frame's mean and covariance carried by the filter's own map
+    (flight_step and process_noise), misses the true state by a NEES at most chi2(4)'s
+    1 - 1e-3 / N quantile (measured <= 0.91 against 23.0, N = 8); the last frame's prediction of
+    the position likewise with chi2(2) (measured <= 4.1 against 18.0). (2) The target's vertical line
+    x = d_x is crossed at the height line_height; to first order its error is
+    J_x (true - predicted state) + J_a (actuation error), with J by central differences of the
+    truth's own impact and flight (world.bat_truth), so its sigma is
+    sqrt(J_x P J_x^T + J_a Sigma_a J_a^T) with P the plan frame's covariance at the hit (an upper
+    bound for replan, whose later plans saw more frames). The plan itself leaves at most the
+    drag correction's acceptance, 0.5 mm (1 mm on the line allows for a crossing 60 degrees off
+    its normal). The target error (the closest approach) is at most the line error, so it is
+    below 1 mm + z sigma, z = Phi^-1(1 - 1e-3 / (2N)) (3.8 for N = 8; measured errors 0.03 .. 1.9
+    sigma, sigma 3.4 .. 5.8 cm). Bug caught: the realistic plumbing moving the ideal truth's flight
+    or arm, an actuation error drawn several times too large, a filter whose covariance is
+    overconfident for its own model."""
+    from scipy.stats import chi2
+    from statistics import NormalDist
+    from bat_opt.sim.estimation import EKFConfig, flight_step, process_noise
+
+    modes = [LoopSettings(mode=m) for m in ("plan-once", "replan")]
+    runs, hand = simulate_settings(ball, 4, 3, modes, progress=False, keep_frames=True)
+    drag = drag_for(ball.object.shape, ball.object.mass)
+    cfg = EKFConfig.for_problem(ball, modes[0].camera, drag=drag)
+    act = modes[0].actuation
+    Sa = np.diag(np.square([*act.sigma_theta, *act.sigma_theta_dot]))
+    dy = ball.task.target[1]
+    N = sum(o.planned for out in runs for o in out)
+    assert N >= 6
+    z = NormalDist().inv_cdf(1.0 - 1e-3 / (2 * N))
+
+    def ahead(frame, t):
+        s, F = flight_step(frame.estimate, t - frame.t, cfg.drag, cfg.g, cfg.max_step)
+        return s, F @ frame.covariance @ F.T + process_noise(t - frame.t, cfg.q_accel, cfg.q_alpha)
+
+    def line(state, th, thd):
+        r = world.bat_truth(ball, state, th, thd, drag=drag)
+        assert r.touched
+        return r.line_height - dy
+
+    for out in runs:
+        for o, h in zip(out, hand):
+            if not o.planned:
+                continue
+            true = np.array([float(v) for v in h.flight().at(o.t_hit)])
+            pred, P = ahead(next(f for f in o.frames if f.planned), o.t_hit)
+            e = (true - pred)[:4]
+            assert e @ np.linalg.solve(P[:4, :4], e) < chi2.ppf(1.0 - 1e-3 / N, 4)
+            last, PL = ahead(o.frames[-1], o.t_hit)
+            e = (true - last)[:2]
+            assert e @ np.linalg.solve(PL[:2, :2], e) < chi2.ppf(1.0 - 1e-3 / N, 2)
+            th, thd = o.commanded
+            x0, d = np.array([*th, *thd]), 1e-6
+            Ja = np.array([(line(true, (x0 + u)[:2], (x0 + u)[2:]) - line(true, (x0 - u)[:2], (x0 - u)[2:])) / (2 * d)
+                           for u in np.eye(4) * d])
+            Jx = np.array([(line(true + u, th, thd) - line(true - u, th, thd)) / (2 * d) for u in np.eye(6) * d])
+            sigma = math.sqrt(Ja @ Sa @ Ja + Jx @ P @ Jx)
+            assert o.target_error <= 2 * modes[0].accept_miss + z * sigma, (o.index, o.target_error, sigma)
 
 
 def test_ideal_run_ignores_the_sim_table(ball):
