@@ -4,7 +4,17 @@ written and read by bat_opt.trajectory.rosbag).
 Rows are control cycles at the WAM's rate, t from 0 at the first row, the four WAM joints
 (planar theta1, theta2 mapped to joints 2 and 4 by bat_opt.trajectory.wam, joints 1 and 3 held):
 rest at the initial pose until the swing starts, the swing, the hit (the row at ``hit_time``
-holds the pre-impact hit state), the follow-through to rest.
+holds the pre-impact hit state), the follow-through to rest. Every format carries the
+feed-forward torques (:func:`wam_torques`), as the bag's JointStates do:
+
+- CSV: a ``#`` line of metadata (JSON, :func:`meta`), the header :data:`HEADER`, then one row a
+  cycle: ``t`` [s], ``q1..q4`` [rad], ``dq1..dq4`` [rad/s], ``ddq1..ddq4`` [rad/s^2],
+  ``tau1..tau4`` [N m] (WAM joints 1-4);
+- JSON (ROS ``trajectory_msgs/JointTrajectory``-shaped): ``joint_names``, ``points`` (each with
+  ``positions`` [rad], ``velocities`` [rad/s], ``accelerations`` [rad/s^2], ``effort`` [N m] and
+  ``time_from_start`` {sec, nanosec}), ``meta``;
+- NPZ: arrays ``t`` [s], ``q``, ``dq``, ``ddq`` (N, 4), ``effort`` (N, 4) [N m] on the WAM
+  joints, ``torque`` (N, 2) [N m] the planar joints' torques, and ``meta`` (JSON).
 """
 
 from __future__ import annotations
@@ -25,7 +35,8 @@ from bat_opt.trajectory.wam import JOINT_NAMES, joint_map, rates_to_wam, to_wam
 FORMATS = ("csv", "json", "npz", "rosbag2")
 #: the formats written as a directory (a ROS 2 bag, bat_opt.trajectory.rosbag), not by :func:`render`
 DIRECTORY_FORMATS = ("rosbag2",)
-HEADER = ["t"] + [f"q{i}" for i in range(1, 5)] + [f"dq{i}" for i in range(1, 5)] + [f"ddq{i}" for i in range(1, 5)]
+#: the CSV's columns: t [s], q [rad], dq [rad/s], ddq [rad/s^2], tau (feed-forward torque) [N m]
+HEADER = ["t"] + [f"{c}{i}" for c in ("q", "dq", "ddq", "tau") for i in range(1, 5)]
 
 
 def wam_arrays(problem, cmd: Commands):
@@ -90,6 +101,7 @@ def render(problem, plan, cmd: Commands, fmt: str):
     """The file's content in format ``fmt`` (one of :data:`FORMATS` but not of
     :data:`DIRECTORY_FORMATS`): str for csv and json, bytes for npz."""
     q, dq, ddq = wam_arrays(problem, cmd)
+    effort = wam_torques(problem, cmd)
     m = meta(problem, plan, cmd)
     if fmt == "csv":
         buf = io.StringIO()
@@ -97,16 +109,17 @@ def render(problem, plan, cmd: Commands, fmt: str):
         w = csv.writer(buf, lineterminator="\n")
         w.writerow(HEADER)
         for k in range(len(cmd.t)):
-            w.writerow([f"{cmd.t[k]:.6f}"] + [f"{v:.9g}" for v in (*q[k], *dq[k], *ddq[k])])
+            w.writerow([f"{cmd.t[k]:.6f}"] + [f"{v:.9g}" for v in (*q[k], *dq[k], *ddq[k], *effort[k])])
         return buf.getvalue()
     if fmt == "json":
         points = [{"positions": q[k].tolist(), "velocities": dq[k].tolist(), "accelerations": ddq[k].tolist(),
+                   "effort": effort[k].tolist(),
                    "time_from_start": dict(zip(("sec", "nanosec"), time_from_start(cmd.t[k])))}
                   for k in range(len(cmd.t))]
         return json.dumps({"joint_names": JOINT_NAMES, "points": points, "meta": m}, indent=1)
     if fmt == "npz":
         buf = io.BytesIO()
-        np.savez(buf, t=cmd.t, q=q, dq=dq, ddq=ddq, torque=cmd.torque, meta=json.dumps(m))
+        np.savez(buf, t=cmd.t, q=q, dq=dq, ddq=ddq, effort=effort, torque=cmd.torque, meta=json.dumps(m))
         return buf.getvalue()
     if fmt in DIRECTORY_FORMATS:
         raise ValueError(f"format {fmt!r} is a directory: write it with bat_opt.trajectory.rosbag.write_bag")
@@ -115,21 +128,23 @@ def render(problem, plan, cmd: Commands, fmt: str):
 
 def read(path) -> dict:
     """Read an exported file back (format from the suffix): {"t" [s], "q" [rad], "dq" [rad/s],
-    "ddq" [rad/s^2] (N, 4), "meta"} and, for npz, "torque" (N, 2) [N m]."""
+    "ddq" [rad/s^2], "effort" [N m] (N, 4), "meta"} and, for npz, "torque" (N, 2) [N m]."""
     path = Path(path)
     fmt = path.suffix.lstrip(".").lower()
     if fmt == "csv":
         lines = path.read_text().splitlines()
         m = json.loads(lines[0][2:])
         data = np.loadtxt(path, delimiter=",", skiprows=2, ndmin=2)
-        return {"t": data[:, 0], "q": data[:, 1:5], "dq": data[:, 5:9], "ddq": data[:, 9:13], "meta": m}
+        return {"t": data[:, 0], "q": data[:, 1:5], "dq": data[:, 5:9], "ddq": data[:, 9:13],
+                "effort": data[:, 13:17], "meta": m}
     if fmt == "json":
         d = json.loads(path.read_text())
         t = np.array([p["time_from_start"]["sec"] + 1e-9 * p["time_from_start"]["nanosec"] for p in d["points"]])
         arr = lambda key: np.array([p[key] for p in d["points"]])
-        return {"t": t, "q": arr("positions"), "dq": arr("velocities"), "ddq": arr("accelerations"), "meta": d["meta"]}
+        return {"t": t, "q": arr("positions"), "dq": arr("velocities"), "ddq": arr("accelerations"),
+                "effort": arr("effort"), "meta": d["meta"]}
     if fmt == "npz":
         z = np.load(path)
-        return {"t": z["t"], "q": z["q"], "dq": z["dq"], "ddq": z["ddq"], "torque": z["torque"],
+        return {"t": z["t"], "q": z["q"], "dq": z["dq"], "ddq": z["ddq"], "effort": z["effort"], "torque": z["torque"],
                 "meta": json.loads(str(z["meta"]))}
     raise ValueError(f"{path}: unknown format {fmt!r}")

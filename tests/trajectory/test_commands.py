@@ -141,4 +141,43 @@ def test_round_trip(tmp_path, default_commands, fmt):
     if fmt == "json":
         doc = json.loads(content)
         assert doc["joint_names"] == ["wam_j1", "wam_j2", "wam_j3", "wam_j4"]
-        assert set(doc["points"][0]) == {"positions", "velocities", "accelerations", "time_from_start"}
+        assert set(doc["points"][0]) == {"positions", "velocities", "accelerations", "effort", "time_from_start"}
+
+
+@pytest.mark.parametrize("fmt", ["csv", "json", "npz"])
+def test_every_export_carries_the_feed_forward_torques(tmp_path, default_commands, fmt):
+    """Bug caught: CSV and JSON exports without the feed-forward torques the NPZ and the bag carry
+    (issue 19), or with them on the wrong WAM joints or with the wrong sign.
+
+    effort = (0, s2 tau1, 0, s4 tau2) with the planar inverse-dynamics torques and the signs of
+    the file's own joint map; and, independently of the map, the power: tau . qdot in WAM
+    coordinates equals it in planar coordinates on every row (a torque maps as a rate does). The
+    CSV writes 9 significant digits (5e-9 relative), so its torques agree to 1e-8 of the peak
+    torque and its power to 1e-8 of the largest sum of |tau qdot|; the JSON and NPZ keep every
+    bit (tolerance 0)."""
+    P, plan, cmd = default_commands
+    content = render(P, plan, cmd, fmt)
+    path = tmp_path / f"x.{fmt}"
+    (path.write_bytes if isinstance(content, bytes) else path.write_text)(content)
+    d = read(path)
+    if fmt == "csv":
+        assert content.splitlines()[1] == ",".join(
+            ["t", "q1", "q2", "q3", "q4", "dq1", "dq2", "dq3", "dq4", "ddq1", "ddq2", "ddq3", "ddq4",
+             "tau1", "tau2", "tau3", "tau4"])
+    if fmt == "json":
+        assert all(len(p["effort"]) == 4 for p in json.loads(content)["points"])
+    effort, jmap = d["effort"], d["meta"]["joint_map"]
+    s2, s4 = jmap["joint2"]["sign"], jmap["joint4"]["sign"]
+    peak = np.max(np.abs(cmd.torque))
+    assert peak > 1.0                      # a swing, not a resting arm: the check has torques to compare
+    tol = 1e-8 * peak if fmt == "csv" else 0.0
+    assert effort.shape == (len(cmd.t), 4)
+    assert np.all(effort[:, [0, 2]] == 0.0)
+    np.testing.assert_allclose(effort[:, 1], s2 * cmd.torque[:, 0], rtol=0, atol=tol)
+    np.testing.assert_allclose(effort[:, 3], s4 * cmd.torque[:, 1], rtol=0, atol=tol)
+    power_planar = np.sum(cmd.torque * cmd.dq, axis=1)
+    power_wam = np.sum(effort * d["dq"], axis=1)
+    # CSV: each factor off by at most 5e-9 of itself, so each product by 1e-8 of itself
+    terms = np.max(np.sum(np.abs(cmd.torque * cmd.dq), axis=1))
+    np.testing.assert_allclose(power_wam, power_planar, rtol=0, atol=1e-8 * terms if fmt == "csv" else 0.0)
+    assert np.max(np.abs(effort[:, 1])) == pytest.approx(d["meta"]["peak_torque"][0], rel=1e-8)
