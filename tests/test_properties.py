@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 import bat_opt
 from bat_opt.planners import discretised
 from bat_opt.model.backend import cubic_roots, quadratic_roots
-from bat_opt.model.arm import (Arm, bat_point, contact_jacobian_n, energy, ik_residuals,
+from bat_opt.model.arm import (Arm, bat_point, contact_jacobian_n, energy, eta_c, ik_residuals,
                          inverse_kinematics, mass_matrix)
 from bat_opt.model.constants import (CONSTRAINT_TOL, CONTACT_TOL, DEGENERATE_LEAD, GRAVITY,
                                SAME_CONTACT_TOL, TARGET_TOL)
@@ -201,6 +201,40 @@ def test_paper_models_match_the_printed_formulas(th1, th2, a, face, ro, qd):
         0.5 * q @ hand_mass_matrix(A, th1, th2) @ q + U, rel=1e-12, abs=1e-12)
 
 
+def _hand_energy(model, th1, th2, t1d, t2d):
+    """E = T + U [J] written from the bodies: "rigid" 1/2 qd^T M qd with the hand-built M,
+    "paper" the printed T_1 + T_2 + T_b of Sec. III-E (as in the test above)."""
+    A = ARM
+    U = GRAVITY * (A.m1 * A.d1 * np.sin(th1) + (A.m2 + A.mb) * A.l1 * np.sin(th1)
+                   + (A.m2 * A.d2 + A.mb * A.db) * np.sin(th1 + th2))
+    if model == "rigid":
+        q = np.array([t1d, t2d])
+        return 0.5 * q @ hand_mass_matrix(A, th1, th2) @ q + U
+    T = 0.5 * A.sigma1 * t1d**2
+    for m, d, s in ((A.m2, A.d2, A.sigma2), (A.mb, A.db, A.sigmab)):
+        T += 0.5 * s * t2d**2 + 0.5 * m * A.l1**2 * t1d**2 + m * d * A.l1 * np.cos(th2) * (t1d**2 + t1d * t2d)
+    return T + U
+
+
+@prop(300)
+@given(th1=fl(-0.429, 3.571), th2=fl(-3.1, 3.1), lam1=fl(-8, 8), lam2=st.one_of(fl(-6, 6), st.just(0.0)),
+       model=st.sampled_from(["rigid", "paper"]))
+def test_eta_c_is_the_stationary_point_of_the_energy_along_the_line(th1, th2, lam1, lam2, model):
+    """Bug caught: eta_c with a dropped or mis-signed term (lam2 M12, the lam1 factor, M22 for
+    M11), or of the other energy model. (It was checked before only by values pinned from older
+    commits.) E along the line theta2_dot = lam1 + lam2 theta1_dot is a quadratic in theta1_dot
+    (U does not depend on the rates), so its stationary point is the vertex of the parabola
+    through three samples f(-1), f(0), f(1): x* = (f(-1) - f(1)) / (2 (f(-1) - 2 f(0) + f(1))),
+    with f from the hand-built energies (_hand_energy), exact up to round-off."""
+    f = [_hand_energy(model, th1, th2, x, lam1 + lam2 * x) for x in (-1.0, 0.0, 1.0)]
+    curv = f[0] - 2.0 * f[1] + f[2]          # u^T M u [kg m^2]: > 0.29 for "rigid", any sign for "paper"
+    assume(abs(curv) > 1e-2)
+    want = (f[0] - f[2]) / (2.0 * curv)
+    # round-off: the f are sums of terms up to ~50 J, so each difference carries ~1e-14 J, and
+    # x* ~ 1e-14 / |curv| absolute per unit of |x*| + 1
+    assert eta_c(ARM, th2, lam1, lam2, model) == pytest.approx(want, rel=1e-9, abs=1e-9)
+
+
 # ==== (12)-(14): the task quadratic ==========================================================
 
 @prop(300)
@@ -243,19 +277,16 @@ def test_printed_condition_13_has_a_sign_error():
 
 # ==== (15)-(21): FK(IK(p)) = p ===============================================================
 
-@prop(300)
-@given(r=fl(0.0, 1.3), phi=unit_angle, alpha=unit_angle,
-       branch=st.sampled_from(["standard", "mirrored"]))
-def test_ik_configurations_touch_the_contact(r, phi, alpha, branch):
-    px, py = r * np.cos(phi), r * np.sin(phi)
-    nx, ny = np.cos(alpha), np.sin(alpha)
-    assume(abs(nx * px + ny * py) <= ARM.l1)
+def _ik_check(px, py, nx, ny, branch, tally):
+    """The checks of the IK on one contact; ``tally`` counts the configurations whose residuals were
+    checked and the completeness cases that were decided (inside / outside every range)."""
     lo2, hi2 = ARM.theta2_limits(branch)
     th1, th2, a, _ = inverse_kinematics(ARM, px, py, nx, ny, lo2, hi2)
     lo1, hi1 = ARM.theta1_range
     for k in range(2):
         if not np.isfinite(th1[k]):
             continue
+        tally["residuals"] += 1
         r16, r17, ak = ik_residuals(ARM, th1[k], th2[k], px, py, nx, ny)
         assert abs(r16) <= 1e-12 and abs(r17) <= 1e-12
         assert ak == pytest.approx(a[k], abs=1e-12)
@@ -287,10 +318,48 @@ def test_ik_configurations_touch_the_contact(r, phi, alpha, branch):
                   and ARM.l2 + m < ak < ARM.l2 + ARM.lb - m)
         outside = (t1w > hi1 + m or t2w > hi2 + m or ak < ARM.l2 - m or ak > ARM.l2 + ARM.lb + m)
         if inside:
+            tally["inside"] += 1
             assert np.isfinite(th1[k]) and th1[k] == pytest.approx(t1w, abs=1e-9)
             assert th2[k] == pytest.approx(t2w, abs=1e-9)
         if outside:
+            tally["outside"] += 1
             assert np.isnan(th1[k])
+    return th1, th2, a
+
+
+def test_ik_configurations_touch_the_contact():
+    """Bug caught: an IK pose that misses its contact ((16), (17) or (18) off), leaves its ranges,
+    or a configuration that exists and is not returned (a wrong wrap of theta1 or theta2, the
+    (21) angle off by pi). The contacts are built from poses (theta1 in Theta_1, theta2 in the
+    branch's Theta_2, a on the bat, either face; 2 mrad and 1 mm inside the edges), so every
+    example has a configuration to check: the constructed pose must be one of the two returned,
+    and both returned poses are checked against forward kinematics and against an independent
+    solution of (20)-(21). (Contacts drawn uniformly over the disc had reached the residual
+    checks on 12 % of examples.) The fraction that reaches each check is asserted."""
+    tally = {"examples": 0, "residuals": 0, "inside": 0, "outside": 0}
+
+    @prop(300)
+    @given(u1=fl(0.0, 1.0), u2=fl(0.0, 1.0), ua=fl(0.0, 1.0), face=st.sampled_from([1.0, -1.0]),
+           branch=st.sampled_from(["standard", "mirrored"]))
+    def one(u1, u2, ua, face, branch):
+        (lo1, hi1), (lo2, hi2) = ARM.theta1_range, ARM.theta2_limits(branch)
+        m = 2e-3
+        t1 = lo1 + m + u1 * (hi1 - lo1 - 2 * m)
+        t2 = lo2 + m + u2 * (hi2 - lo2 - 2 * m)
+        a = ARM.l2 + 1e-3 + ua * (ARM.lb - 2e-3)
+        l2h = np.array([np.cos(t1 + t2), np.sin(t1 + t2)])
+        p = ARM.l1 * np.array([np.cos(t1), np.sin(t1)]) + a * l2h
+        n = face * np.array([-l2h[1], l2h[0]])
+        tally["examples"] += 1
+        th1, th2, aa = _ik_check(p[0], p[1], n[0], n[1], branch, tally)
+        found = [k for k in range(2) if np.isfinite(th1[k]) and abs(th1[k] - t1) <= 1e-9]
+        assert found, (t1, t2, a, th1)
+        assert th2[found[0]] == pytest.approx(t2, abs=1e-9) and aa[found[0]] == pytest.approx(a, abs=1e-12)
+
+    one()
+    n = tally["examples"]
+    assert n >= 250
+    assert tally["residuals"] >= n and tally["inside"] >= 0.9 * n and tally["outside"] >= 0.2 * n, tally
 
 
 # ==== (26)-(31): the exact set of theta1_dot ==================================================

@@ -18,7 +18,7 @@ from bat_opt.model.arm import IK_FAILURES, Arm, eta_c, ik_residuals, inverse_kin
 from bat_opt.model.swing import closest_feasible, velocity_set
 
 from conftest import ARM, EXAMPLES
-from test_properties import EPS, _brute_margin, cross_cases, fl, prop, uniform_cases
+from test_properties import EPS, _brute_margin, cross_cases, fl, prop, signed, small_or_any, uniform_cases
 
 
 CODES = {name: k for k, name in IK_FAILURES.items()}
@@ -55,12 +55,12 @@ def _same(a, b, tol=1e-12):
 @prop(300)
 @given(case=st.one_of(uniform_cases, cross_cases()), eps=st.sampled_from(EPS), theta2=fl(-0.9, 3.1),
        model=st.sampled_from(["rigid", "paper"]))
-def test_kernel_rate_is_the_numpy_rate_and_feasible_by_brute_force(case, eps, theta2, model):
+def test_kernel_rate_is_the_numpy_rate(case, eps, theta2, model):
     """The kernel's (theta1_dot, eta_a, eta_b, eta_c) on one state against the numpy path of the
-    same functions, and its rate against the brute force of (26)-(31) (test_properties'
-    _brute_margin, written from the paper's inequalities). Bugs caught: a library of the other
-    energy model (checked: eta_c from "rigid" for both fails here), a rate outside the feasible
-    set."""
+    same functions (two back ends of one model, as toppra compares its solvers), on cases that
+    are mostly infeasible, where the NaN patterns must agree too. Bug caught: a library of the
+    other energy model (checked: eta_c from "rigid" for both fails here), outputs or inputs read
+    in the wrong order."""
     dt1, dt2, lam1, lam2, T = case
     k = kernels.velocity_kernel(model)
     assert k is not None, kernels.last_failure
@@ -69,19 +69,96 @@ def test_kernel_rate_is_the_numpy_rate_and_feasible_by_brute_force(case, eps, th
                        np.array([T]), eps, np.array([theta2]), model)
     for g, w in zip(got, want):
         assert _same([g], w), (got, want)
-    if np.isfinite(got[0]):
+
+
+@st.composite
+def feasible_swings(draw):
+    """(dt1, dt2, lam1, lam2, T, eps, x0): a swing built to satisfy (26)-(30) with margin, as in
+    test_properties' constructed feasible state, for the paper's (29) and the jerk-limited one:
+    hit rates (x0, y0), tau_k = (|v_k| / delta_k + eps_k) / f_k, tau = max tau_k + extra,
+    T = tau + slack, dtheta_k from (27). x0 is feasible, so the set is not empty."""
+    x0, y0 = draw(signed(1e-3, 0.84)), draw(signed(1e-3, 4.95))
+    f1, f2 = draw(fl(0.05, 0.95)), draw(fl(0.05, 0.95))
+    eps = draw(st.sampled_from(EPS))
+    (d1, d2), lam2 = ARM.phi, draw(small_or_any)
+    t1, t2 = (abs(x0) / d1 + eps[0]) / f1, (abs(y0) / d2 + eps[1]) / f2
+    tau = max(t1, t2) + draw(fl(0.01, 0.3))
+    T = tau + draw(fl(0.0, 0.2))
+    return x0 * (tau - t1 / 2), y0 * (tau - t2 / 2), y0 - lam2 * x0, lam2, T, eps, x0
+
+
+@needs_compiler
+def test_kernel_rate_is_feasible_by_brute_force():
+    """Bug caught: a kernel rate outside the feasible set (a piece kept whose midpoint fails, an
+    end of (31) misplaced), or no rate where one exists. On swings built feasible (x0 satisfies
+    every inequality with margin), the kernel must return a rate, and the brute force of
+    (26)-(31) written from the paper's inequalities (test_properties' _brute_margin) must not
+    prove it infeasible; it lies in its [eta_a, eta_b]. Every example reaches the check (random
+    cases had reached it on 21 % of examples); the count is asserted."""
+    reached = []
+
+    @prop(300)
+    @given(swing=feasible_swings(), theta2=fl(-0.9, 3.1), model=st.sampled_from(["rigid", "paper"]))
+    def one(swing, theta2, model):
+        dt1, dt2, lam1, lam2, T, eps, x0 = swing
+        k = kernels.velocity_kernel(model)
+        assert k is not None, kernels.last_failure
+        got = k(np.array([[dt1, dt2, lam1, lam2, T, theta2]]), kernels.parameters(ARM, eps))[0]
+        m0, h = _brute_margin(x0, dt1, dt2, lam1, lam2, T, eps)
+        # the construction: the brute force does not prove x0 infeasible (its tau1 grid of T / 1000
+        # can miss a feasible tau1 shorter than a step, so "> 0" is not always seen)
+        assert m0[0] >= -h
+        assert np.isfinite(got[0]), (swing, got)
         m, h = _brute_margin(got[0], dt1, dt2, lam1, lam2, T, eps)
         assert m[0] >= -h, (got, m, h)     # never a rate the brute force proves infeasible
         assert got[1] <= got[0] <= got[2]
+        reached.append(1)
+
+    one()
+    assert len(reached) >= 250
+
+
+def hand_ik_codes(px, py, nx, ny, lims):
+    """The failure code (0 exists, 1 reach, 2 Theta_1, 3 bat length, 4 Theta_2) of both
+    configurations (20) of one contact, by hand with the math module: (19) |n . p| <= l1; theta1 =
+    atan2(n) +- arccos(n . p / l1), moved into Theta_1 by a search over whole turns; a = |p - J2|
+    with l2 < a <= l2 + lb (18); theta2 = the angle of p - J2 minus theta1, moved into
+    [lims] by the same search."""
+    import math
+
+    def into(angle, lo, hi):
+        for k in range(-3, 4):
+            v = angle + 2 * math.pi * k
+            if lo <= v <= hi:
+                return v
+        return None
+
+    d = nx * px + ny * py
+    if abs(d) > ARM.l1:
+        return [1, 1]
+    out = []
+    for s in (1.0, -1.0):
+        t1 = into(math.atan2(ny, nx) + s * math.acos(d / ARM.l1), *ARM.theta1_range)
+        if t1 is None:
+            out.append(2)
+            continue
+        rx, ry = px - ARM.l1 * math.cos(t1), py - ARM.l1 * math.sin(t1)
+        a = math.hypot(rx, ry)
+        if not ARM.l2 < a <= ARM.l2 + ARM.lb:
+            out.append(3)
+            continue
+        out.append(0 if into(math.atan2(ry, rx) - t1, *lims) is not None else 4)
+    return out
 
 
 @needs_compiler
 def test_ik_kernel_is_the_numpy_ik_and_touches_the_contact():
     """The IK kernel on 20000 seeded contacts (points over the reach disc and beyond, unit normals of
-    every direction; both branches of Theta_2): the same failure codes as the numpy path, the same
-    poses to 1e-12, and every pose it returns touches its contact by forward kinematics
+    every direction; both branches of Theta_2): the same failure codes as the numpy path and as a
+    hand reference written with the math module (hand_ik_codes), the same poses to 1e-12, and every pose it returns touches its contact by forward kinematics
     (ik_residuals: n^T l2_hat = 0 (16), n^T (p - J2) = 0 (17), a = |p - J2| on the bat (18)).
-    Bugs caught: outputs read in the wrong order (theta1 for theta2, the configurations swapped),
+    Bugs caught: the codes of (18) and Theta_2 swapped (in both paths at once: they are traced from
+    one function), outputs read in the wrong order (theta1 for theta2, the configurations swapped),
     numpy's mod replaced by C's fmod (a negative angle wrapped out of its range), a branch's
     Theta_2 not passed."""
     k = kernels.ik_kernel()
@@ -98,6 +175,11 @@ def test_ik_kernel_is_the_numpy_ik_and_touches_the_contact():
         kth1, kth2, ka, code = (out[:, 2 * j:2 * j + 2] for j in range(4))
         for name, m in masks.items():
             assert np.array_equal(m, code == CODES[name]), name
+        # the codes against the hand reference (the numpy path above is traced from the same
+        # function, so a swapped code would agree with it)
+        hand = np.array([hand_ik_codes(*c, lims) for c in zip(px, py, nx, ny)])
+        assert np.array_equal(code, hand), np.flatnonzero(np.any(code != hand, axis=1))[:5]
+        assert all(np.any(hand == c) for c in range(5))       # every code occurs
         for got, want in ((kth1, th1), (kth2, th2), (ka, a)):
             assert _same(got, want)
         ok = np.isfinite(kth1)
