@@ -10,6 +10,7 @@ allowances, or what the issue asks of the filter (1e-4 m and 1e-3 m/s on a noise
 
 from __future__ import annotations
 
+import copy
 import math
 
 import numpy as np
@@ -430,3 +431,64 @@ def test_config_for_problem_takes_worlds_drag_and_camera():
     assert (c.sigma_position, c.sigma_angle, c.q_accel, c.g) == (3e-3, 0.05, 2e-3, p.model.gravity)
     assert c.measure_angle == (p.object.shape != "circle")
     assert EKFConfig.for_problem(p, drag=None).drag == 0.0
+
+
+# --- the chi-square tests: the gate and the initial fit, at their boundaries ----------------------
+
+@pytest.mark.parametrize("measured, dof", [((0, 1, 4), 3), ((0, 1), 2), ((4,), 1)])
+def test_the_nis_gate_is_the_chi_square_quantile_of_the_measured_dimension(measured, dof):
+    """A converged filter gets, one frame later, an innovation crafted to lie 1 % inside and 1 %
+    outside scipy's chi-square 0.999 quantile for the dimension measured (x, y and the angle: 3;
+    the angle lost: 2; the position lost: 1), along a fixed direction; S = H P H^T + R from the
+    filter's own predicted covariance and the camera's sigmas. Inside it is an update with that
+    NIS, outside a rejection. The neighbouring quantiles differ by 13 % or more (dof 2: 13.8,
+    3: 16.3, 4: 18.5), so 1 % separates them. Bug caught: the gate's degrees of freedom off by
+    one (a 3-dof frame gated at 13.8 or 18.5), the gate of the position used for the angle."""
+    fl = flight()
+    frames = NOISY.frames(fl, 0.0, 0.2, np.random.default_rng(12))
+    ekf = noisy_filter()
+    run(ekf, frames)
+    assert ekf.converged()
+    t = float(frames[-1, 0]) + DT
+    mean, P = ekf.predict(t)
+    idx = list(measured)
+    R = np.diag([NOISY.sigma_position ** 2] * 4 + [NOISY.sigma_angle ** 2, 0.0])
+    S = P[np.ix_(idx, idx)] + R[np.ix_(idx, idx)]
+    u = np.array([1.0, -0.6, 0.8])[: len(idx)]
+    unit_nis = float(u @ np.linalg.solve(S, u))
+    gate = chi2.ppf(0.999, dof)
+    for factor, want in ((0.99, StepStatus.UPDATED), (1.01, StepStatus.REJECTED)):
+        y = u * math.sqrt(factor * gate / unit_nis)
+        z = np.full(3, np.nan)
+        for j, i in enumerate(idx):
+            z[{0: 0, 1: 1, 4: 2}[i]] = mean[i] + y[j]
+        f = copy.deepcopy(ekf)
+        r = f.step(t, z)
+        assert r.status is want and r.dof == dof, (factor, r)
+        assert r.nis == pytest.approx(factor * gate, rel=1e-6)
+
+
+def test_the_initial_fit_is_tested_with_its_own_degrees_of_freedom():
+    """Four frames of a drag-free throw (the fit's model exact: residual 0) with a residual
+    crafted orthogonal to the fit's columns [1, tau] on x: its chi-square is c^2 |w|^2 / sigma^2
+    exactly, and the fit has 2 n - 4 + (n - 2) = 6 degrees of freedom (x and y: 2 parameters
+    each; the angle: 2). Placed 1 % below scipy's 0.999 quantile of chi2(6) (22.46) the frames
+    initialise the filter, 1 % above they do not (chi2(5): 20.5, chi2(7): 24.3). Bug caught: the
+    fit's degrees of freedom miscounted (a parameter or a measured component off by one), the
+    fit's chi-square scaled by the wrong sigma."""
+    cfg = EKFConfig(drag=0.0, sigma_position=2e-3, sigma_angle=0.03)
+    s0 = np.array([3.2, 0.8, -6.0, 3.0, 0.3, 12.0])
+    t = np.arange(4) * DT
+    tau = t - t[-1]
+    x = s0[0] + s0[2] * t
+    y = s0[1] + s0[3] * t - 0.5 * cfg.g * t * t
+    a = s0[4] + s0[5] * t
+    w = tau ** 2 - np.polyval(np.polyfit(tau, tau ** 2, 1), tau)       # orthogonal to 1 and tau
+    assert abs(w.sum()) < 1e-15 and abs(w @ tau) < 1e-15
+    gate = chi2.ppf(0.999, 6)
+    for factor, want in ((0.99, True), (1.01, False)):
+        c = math.sqrt(factor * gate) * cfg.sigma_position / math.sqrt(w @ w)
+        ekf = FlightEKF(copy.copy(cfg))
+        for k in range(4):
+            ekf.step(t[k], (x[k] + c * w[k], y[k], a[k]))
+        assert ekf.initialised is want, factor
