@@ -20,7 +20,7 @@ from bat_opt.problem import ARM_STD, OBJECT_STD, ProblemError, default_problem, 
 from bat_opt.verify import resimulate
 from formulations._nlp import Structure, _model
 from formulations._solve import structure
-from conftest import EXAMPLES
+from conftest import ARM, EXAMPLES
 
 EXAMPLE_FILES = ["fig5_6_ellipse.toml", "fig7_polygon.toml", "fig8a_pingpong.toml", "fig8b_hexagon.toml",
                  "capsule.toml"]
@@ -268,22 +268,33 @@ def test_robust_selection_picks_a_hit_that_misses_less_in_monte_carlo(name, mu, 
     assert robust.energy + w * robust.spread ** 2 <= plain.energy + w * plain.spread ** 2 + 1e-9
 
 
-def test_the_robust_discretised_choice_is_the_least_cost_state():
+#: (example or None for the default problem, hit time [s], what the robust choice must be): at
+#: 0.42 s on the default throw the least-cost state is the minimum-energy one at its minimum-energy
+#: rate; on the Fig. 7 polygon at 0.555 s it is another pose (2.7 J more) at a rate inside its
+#: interval, and on the Fig. 8b hexagon at 0.305 s the minimum-energy pose at another rate
+ROBUST_CHOICES = [(None, 0.42, "same"), ("fig7_polygon.toml", 0.555, "other pose"),
+                  ("fig8b_hexagon.toml", 0.305, "other rate")]
+
+
+@pytest.mark.parametrize("name,t,kind", ROBUST_CHOICES)
+def test_the_robust_discretised_choice_is_the_least_cost_state(name, t, kind):
     """At a fixed hit time the robust discretised plan is the candidate of least E + w E[m^2]
     among every feasible state at its minimum-energy rate and at ROBUST_RATES rates evenly across
     its feasible interval [eta_a, eta_b], scored here by re-simulating each candidate's plan (J
-    from the re-simulation). Catches: the score taken over infeasible states, the argmin taken
-    on energy alone, states, rates and scores misaligned, a rate off the state's line (25)."""
+    from the re-simulation). Cases where that is the minimum-energy choice and where it is not
+    (another pose; another rate of the same pose), told apart here from the reference itself.
+    Catches: the score taken over infeasible states, the argmin taken on energy alone (or the
+    minimum-energy rate always kept), states, rates and scores misaligned, a rate off the
+    state's line (25), a pruning of states that drops the winner."""
     from dataclasses import replace
 
     from bat_opt.candidates import ROBUST_RATES, evaluate, state_energy, state_plan
 
-    P = default_problem()
-    t = 0.42
+    P = default_problem() if name is None else example(name).with_task(hit_time=None)
     st = evaluate(P, [t])
     idx = np.nonzero(st.feasible)[0]
-    assert len(idx) > 5
-    best = (math.inf, None)
+    assert len(idx) >= 2
+    best = (math.inf, None, None, None)
     for i in idx:
         rates = [st.theta1_dot[i], *np.linspace(st.eta_a[i], st.eta_b[i], ROBUST_RATES)]
         for r in rates:
@@ -293,52 +304,82 @@ def test_the_robust_discretised_choice_is_the_least_cost_state():
             J = reference_gradient(P, cand)
             cost = e + P.uncertainty.weight * J @ sigma_of(P, t) @ J
             if cost < best[0]:
-                best = (cost, cand)
+                best = (cost, cand, i, r)
+    cost, cand, i_best, r_best = best
+    E_all = state_energy(P, st, idx)
+    i_min = idx[int(np.argmin(E_all))]
+    got = {"same": (i_best == i_min and r_best == st.theta1_dot[i_best]),
+           "other pose": st.theta1[i_best] != st.theta1[i_min] or st.theta2[i_best] != st.theta2[i_min],
+           "other rate": (i_best == i_min and r_best != st.theta1_dot[i_best])}
+    assert got[kind], (kind, i_best, i_min, r_best)
     plan = solve(P, "discretised", "robust", hit_time=t)
     assert plan.ok
-    assert plan.theta == best[1].theta
-    assert plan.theta_dot == pytest.approx(best[1].theta_dot, rel=1e-12)
-    assert plan.energy + P.uncertainty.weight * plan.spread ** 2 == pytest.approx(best[0], rel=1e-6)
+    assert plan.theta == cand.theta
+    assert plan.theta_dot == pytest.approx(cand.theta_dot, rel=1e-12)
+    assert plan.energy + P.uncertainty.weight * plan.spread ** 2 == pytest.approx(cost, rel=1e-6)
+    if kind != "same":
+        plain = solve(P, "discretised", "min-energy", hit_time=t)
+        assert plain.ok and plan.energy > plain.energy + 1e-3 and plan.theta_dot != plain.theta_dot
 
 
 # --- min-energy selection is unchanged ----------------------------------------------------------------
 
-#: (example, mu, planner, t_hit, theta, theta_dot, E) of bat_opt at commit 87ec685, before robust
-#: selection existed
-BEFORE = [
-    (None, 0.0, 'discretised', 0.38, (-0.2619057964637456, 2.1133087340821946), (-0.80694111876127, -2.602381948429259), -3.3770081504285754),
-    (None, 0.0, 'discretised-min-energy', 0.42000000000000004, (-0.30685811307305266, 2.3819068243632278), (-0.8476185183448818, -2.8262934134652844), -4.794819785597571),
-    (None, 0.3, 'discretised', 0.43, (0.004695230919407267, 2.4416621107551446), (0.019702597674853963, -1.385575417247498), 2.152861540968188),
-    (None, 0.3, 'discretised-min-energy', 0.445, (-0.32777774140452387, 2.5738100827072112), (-0.8494720695635489, -1.0401069313725164), -6.009846699087191),
-    ('fig7_polygon.toml', 0.0, 'discretised', 0.41500000000000004, (0.19701384240182246, 1.2986859322581195), (0.5220698845745129, -4.701494192583078), 9.188304493282448),
-    ('fig7_polygon.toml', 0.0, 'discretised-min-energy', 0.54, (-0.12965211019017597, 2.5034381111235033), (-0.7610671633633153, -4.5572364428199545), -0.12580183374032705),
-    ('fig8a_pingpong.toml', 0.0, 'discretised', 0.45, (-0.11190192750749284, 2.3070897942033604), (-0.44642393584093004, -4.974865165500279), 0.8932650169210947),
-    ('fig8b_hexagon.toml', 0.0, 'discretised', 0.3, (-0.05200000135222471, 2.163000000965952), (-0.18339714730399095, -4.830324290613897), 2.514892949223923),
-    ('fig8b_hexagon.toml', 0.3, 'discretised', 0.3, (-0.19265183704431244, 2.2163853740557524), (-0.7992011841915867, -4.580586095304769), -1.0008364326841128),
-    ('capsule.toml', 0.0, 'discretised', 0.37, (-0.24808886089332793, 2.050577645890472), (-0.7852920045807781, -2.9857491175530577), -2.841994721552731),
-    ('capsule.toml', 0.0, 'discretised-min-energy', 0.39, (-0.2819386590995441, 2.178675223704382), (-0.8494436894784981, -3.617431032566564), -3.567397273309691),
-]
+#: (example, planner): the problems whose min-energy plans were once pinned to the last digit from
+#: commit 87ec685 (before robust selection existed), frictionless (the frictional ones are held to a
+#: brute force in test_friction_planning)
+MIN_ENERGY_CASES = [(None, "discretised"), (None, "discretised-min-energy"), ("fig7_polygon.toml", "discretised"),
+                    ("fig7_polygon.toml", "discretised-min-energy"), ("fig8a_pingpong.toml", "discretised"),
+                    ("fig8b_hexagon.toml", "discretised"), ("capsule.toml", "discretised"),
+                    ("capsule.toml", "discretised-min-energy")]
 
 
-@pytest.mark.parametrize("row", BEFORE, ids=lambda r: f"{r[0]}-{r[1]}-{r[2]}")
-def test_min_energy_plans_are_the_plans_of_before_to_the_last_digit(row, monkeypatch):
-    """selection = "min-energy" (the default) plans exactly what bat_opt planned before robust
-    selection existed (recorded at commit 87ec685), to the last digit, on the numpy path those
-    digits were recorded with; with the compiled kernels (the default) the same hit time and pose
-    and an energy within 1e-9 J (issue 10's bound for the discretised planner: their C math
-    library differs from numpy's in the last bit, and a near-double root of (31)'s cubics can
-    stretch that to 1e-9 in a rate). Catches: the spread's computation or the selection's plumbing
-    changing the minimum-energy choice or its numbers."""
-    name, mu, planner, t_hit, theta, theta_dot, E = row
-    P = (default_problem() if name is None else example(name)).with_task(friction=mu)
-    monkeypatch.setenv("BAT_OPT_KERNELS", "0")
+@pytest.mark.parametrize("name,planner", MIN_ENERGY_CASES)
+def test_min_energy_plans_are_the_brute_force_minimum_at_their_hit_time(name, planner):
+    """selection = "min-energy" (the default) plans the least energy over every candidate pose at
+    its hit time, by brute force: on each pose's line (25) a grid of 1601 theta1_dot over
+    [-Omega_1, Omega_1], each tested against the paper's inequalities (26)-(31) by
+    test_properties' _brute_margin (no velocity_set, no eta_c), E from the hand-built energy
+    (test_properties' hand_mass_matrix). No grid rate the brute force proves feasible has less
+    energy than the plan (beyond 1e-9 J of round-off), and the plan's own rate is not proved
+    infeasible; its energy is the hand energy of its state. (This replaces values pinned to the
+    last digit from an older commit, which change with the math library and were the only check
+    of eta_c.) Catches: the spread's computation or the selection's plumbing changing the
+    minimum-energy choice, eta_c or the nearest feasible rate wrong, a feasible pose dropped."""
+    from bat_opt.candidates import evaluate
+    from test_properties import _brute_margin, hand_mass_matrix
+
+    P = default_problem() if name is None else example(name)
     plan = get_planner(planner).solve(P)
-    assert (plan.t_hit, plan.theta, plan.theta_dot, plan.energy) == (t_hit, theta, theta_dot, E)
-    assert plan.selection == "min-energy" and plan.spread > 0
-    monkeypatch.delenv("BAT_OPT_KERNELS")
-    fast = get_planner(planner).solve(P)
-    assert fast.t_hit == t_hit and fast.theta == pytest.approx(theta, rel=1e-12, abs=1e-15)
-    assert fast.theta_dot == pytest.approx(theta_dot, rel=1e-8) and abs(fast.energy - E) <= 1e-9
+    assert plan.ok and plan.selection == "min-energy" and plan.spread > 0
+    arm, g, q0 = P.arm, P.model.gravity, P.task.initial_pose
+    assert arm == ARM and P.swing_eps == (0.0, 0.0)   # _brute_margin's arm and (29)
+
+    def hand_E(th1, th2, x, y):
+        U = g * ((arm.m1 * arm.d1 + (arm.m2 + arm.mb) * arm.l1) * np.sin(th1)
+                 + (arm.m2 * arm.d2 + arm.mb * arm.db) * np.sin(th1 + th2))
+        M = hand_mass_matrix(arm, th1, th2)
+        return 0.5 * (M[0, 0] * x * x + 2 * M[0, 1] * x * y + M[1, 1] * y * y) + U
+
+    th, thd = plan.theta, plan.theta_dot
+    assert plan.energy == pytest.approx(hand_E(*th, *thd), abs=1e-9)
+    budget = P.swing_budget(plan.t_hit)
+    st = evaluate(P, [plan.t_hit])
+    grid = np.linspace(-arm.omega[0], arm.omega[0], 1601)
+    best, poses = math.inf, 0
+    for i in range(len(st.theta1)):
+        dt1, dt2 = st.theta1[i] - q0[0], st.theta2[i] - q0[1]
+        m, h = _brute_margin(grid, dt1, dt2, st.lam1[i], st.lam2[i], budget)
+        ok = m > 0
+        if ok.any():
+            poses += 1
+            x = grid[ok]
+            best = min(best, float(np.min(hand_E(st.theta1[i], st.theta2[i], x, st.lam1[i] + st.lam2[i] * x))))
+    assert poses >= 1
+    assert plan.energy <= best + 1e-9, (plan.energy, best)
+    # the plan's rate on its own line
+    i = int(np.argmin(np.abs(st.theta1 - th[0]) + np.abs(st.theta2 - th[1]) + np.abs(st.lam1 + st.lam2 * thd[0] - thd[1])))
+    m, h = _brute_margin(thd[0], th[0] - q0[0], th[1] - q0[1], st.lam1[i], st.lam2[i], budget)
+    assert m[0] >= -h
 
 
 @pytest.mark.parametrize("planner", ["discretised-min-energy", "nlp", "nlp-free-time"])
