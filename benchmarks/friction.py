@@ -7,8 +7,9 @@ the NLP finds a plan wherever the discretised planner does and never costs more,
 plan re-simulates to within 1 mm of the target.
 
 Part 2, closed loop (``--closed-loop``): Table II's success for the ball and the hexagon when the
-truth has friction mu_true while the planner assumes none, against the planner that knows mu_true,
-with 95 % Wilson intervals; and the figure of success against mu_true for both.
+truth has friction mu_true while the planner assumes none, against the planner that knows mu_true:
+success over the planned throws (as Table II counts it) with its 95 % Wilson interval, the planned
+fraction beside it; and the figure of success against mu_true for both.
 
     python benchmarks/friction.py [--closed-loop | --only-closed-loop] [--throws N] [--figure FILE]
 
@@ -100,12 +101,32 @@ def planning(workers):
     return results
 
 
+#: Part 2's table header: success over the planned throws (Table II's count, as in the README's
+#: Table II and simulate), the planned fraction beside it
+CLOSED_LOOP_HEADER = ("| object | mu_true | planner assumes | planned | success of planned [95 % CI] | close | "
+                      "missed target | missed object | no plan | misses charged to the impact model |")
+
+
+def closed_loop_row(label, mu_true, assumed, outcomes):
+    """One row of Part 2's table from a run's outcomes, and the (success rate, 95 % interval) of
+    the planned throws for the figure: the one definition of success (bat_opt.sim.closed_loop's
+    summarize, success_text), the planned fraction beside it."""
+    from bat_opt.sim.closed_loop import planned_text, success_text, summarize
+
+    s = summarize(outcomes)
+    t, n, k = s["table_ii"], s["planned"], s["success"]["count"]
+    impact = sum(o.source == "impact model" for o in outcomes)
+    row = (f"| {label} | {mu_true} | {assumed} | {planned_text(n, s['throws'])} | {success_text(k, n)} | "
+           f"{t['close']['count']} | {t['missed target']['count']} | {t['missed object']['count']} | "
+           f"{s['throws'] - n} | {impact} |")
+    return row, (s["success"]["of_planned"], *s["success"]["ci95"])
+
+
 def closed_loop(throws, workers, figure, seed=0):
     """Part 2: Table II under a truth that has friction (every other realistic source off, so the
     only thing the planner can get wrong is mu), plan-once, for the ball and the hexagon."""
     from dataclasses import replace
 
-    from bat_opt.analysis.sweep import wilson
     from bat_opt.problem import Sim
     from bat_opt.sim.closed_loop import LoopSettings, simulate
     from bat_opt.sim.truth import realistic
@@ -113,9 +134,8 @@ def closed_loop(throws, workers, figure, seed=0):
     off = Sim(drag_spread=0.0, magnus=0.0, camera_latency=0.0, calibration_offset=0.0, calibration_rotation=0.0,
               frame_jitter=0.0, drop=0.0)
     print(f"\n## Part 2: closed loop, plan-once, {throws} throws each (seed {seed}); the truth's friction mu_true, "
-          "every other realistic source off\n")
-    print("| object | mu_true | planner assumes | planned | success [95 % CI] | close | missed target | "
-          "missed object | no plan | misses charged to the impact model |")
+          "every other realistic source off; success over the planned throws\n")
+    print(CLOSED_LOOP_HEADER)
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     curve = {}
     objects = [("ball", "fig8a_pingpong"), ("hexagon", "fig8b_hexagon")]
@@ -129,16 +149,9 @@ def closed_loop(throws, workers, figure, seed=0):
         s = replace(LoopSettings(mode="plan-once"), truth=realistic(replace(off, mu=mu_true), seed))
         out, _ = simulate(base.with_task(friction=assumed), throws, seed=seed, settings=s, workers=workers,
                           progress=False)
-        cats = [o.category for o in out]
-        n = len(out)
-        k = cats.count("success")
-        lo, hi = wilson(k, n)
-        impact = sum(o.source == "impact model" for o in out)
-        cnt = lambda c: cats.count(c)
-        print(f"| {label} | {mu_true} | {assumed} | {sum(o.planned for o in out)} | {100 * k / n:.1f} % "
-              f"[{100 * lo:.1f}, {100 * hi:.1f}] | {cnt('close')} | {cnt('missed target')} | "
-              f"{cnt('missed object')} | {cnt('no plan')} | {impact} |", flush=True)
-        curve[(label, mu_true, "knows mu" if assumed == mu_true else "assumes 0")] = (k / n, lo, hi)
+        row, point = closed_loop_row(label, mu_true, assumed, out)
+        print(row, flush=True)
+        curve[(label, mu_true, "knows mu" if assumed == mu_true else "assumes 0")] = point
         print(f"{label} mu_true {mu_true} assumed {assumed}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     if figure:
         import matplotlib
@@ -152,7 +165,7 @@ def closed_loop(throws, workers, figure, seed=0):
             err = np.array([[p[1][0] - p[1][1], p[1][2] - p[1][0]] for p in pts]).T * 100
             ax.errorbar(m, y, yerr=err, fmt=style, capsize=3, label=f"planner {who}")
         ax.set_xlabel("truth's friction coefficient mu_true")
-        ax.set_ylabel("success [%] (95 % Wilson interval)")
+        ax.set_ylabel("success of planned throws [%] (95 % Wilson interval)")
         ax.set_title(f"Ping-pong ball, plan-once, {throws} throws per point")
         ax.set_ylim(0, 105)
         ax.grid(alpha=0.3)

@@ -47,11 +47,11 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bat_opt.analysis.sweep import wilson  # noqa: E402
 from bat_opt.problem import Sim, load_problem  # noqa: E402
 from bat_opt.sim import MODES  # noqa: E402
 from bat_opt.sim import world  # noqa: E402
-from bat_opt.sim.closed_loop import LoopSettings, miss_source, run_throw, simulate_settings, summarize  # noqa: E402
+from bat_opt.sim.closed_loop import (LoopSettings, miss_source, planned_text, run_throw, simulate_settings,  # noqa: E402
+                                     success_text, summarize, wilson)
 from bat_opt.sim.truth import TRUTHS, with_truth  # noqa: E402
 
 QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
@@ -119,12 +119,14 @@ def record(outcomes, mode: str, wall: float) -> dict:
 # --- printing --------------------------------------------------------------------------------
 
 def success_cell(s: dict) -> str:
-    """k (p %) [lo, hi] over the planned throws."""
-    n, k = s["planned"], s["table_ii"]["success"]["count"]
-    if not n:
-        return "none planned"
-    lo, hi = wilson(k, n)
-    return f"{k} ({100 * k / n:.1f} %) [{100 * lo:.1f}, {100 * hi:.1f}]"
+    """k/n = p % [lo, hi]: success over the planned throws, as simulate and sweep write it (from
+    the counts, so that cached runs of older summaries print too)."""
+    return success_text(s["table_ii"]["success"]["count"], s["planned"])
+
+
+def planned_cell(s: dict) -> str:
+    """n/N (p %): the planned fraction, the success's denominator."""
+    return planned_text(s["planned"], s["throws"])
 
 
 def sources_cell(s: dict) -> str:
@@ -145,7 +147,7 @@ def table(runs: Runs, objects) -> None:
     print(f"### Table II: ideal and realistic truth ({runs.throws} throws per object, seed {runs.seed}, "
           f"discretised planner, min-energy selection)")
     print()
-    print("| object | truth | mode | missed object | missed target | close | success [95 % CI] | no plan | "
+    print("| object | truth | mode | missed object | missed target | close | success [95 % CI] | planned | "
           "median error | misses by source | planning per frame, median / p95 |")
     print("|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|")
     for obj in objects:
@@ -156,7 +158,7 @@ def table(runs: Runs, objects) -> None:
                 t = s["table_ii"]
                 pct = lambda c: f"{t[c]['count']} ({t[c]['percent']:.1f} %)" if s["planned"] else "0"
                 print(f"| {obj} | {truth} | {mode} | {pct('missed object')} | {pct('missed target')} | "
-                      f"{pct('close')} | {success_cell(s)} | {s['throws'] - s['planned']} of {s['throws']} | "
+                      f"{pct('close')} | {success_cell(s)} | {planned_cell(s)} | "
                       f"{error_cell(s)} | {sources_cell(s)} | {time_cell(s)} |")
         name, *cells = PAPER[obj]
         print(f"| paper, {name} (real robot) | | | {' | '.join(cells)} | | | | |")
@@ -196,7 +198,7 @@ def robust(runs: Runs, objects) -> None:
     print(f"### Robust against min-energy selection, realistic truth ({runs.throws} throws, seed {runs.seed}, "
           "the same throws)")
     print()
-    print("| object | mode | choice | success [95 % CI] | no plan | median error | misses by source | "
+    print("| object | mode | choice | success [95 % CI] | planned | median error | misses by source | "
           "planning per frame, median / p95 |")
     print("|---|---|---|---:|---:|---:|---|---:|")
     pairs = []
@@ -210,8 +212,8 @@ def robust(runs: Runs, objects) -> None:
                 if mode not in modes:
                     continue
                 s = res[label][mode]["summary"]
-                print(f"| {obj} | {mode} | {label} | {success_cell(s)} | {s['throws'] - s['planned']} of "
-                      f"{s['throws']} | {error_cell(s)} | {sources_cell(s)} | {time_cell(s)} |")
+                print(f"| {obj} | {mode} | {label} | {success_cell(s)} | {planned_cell(s)} | {error_cell(s)} | "
+                      f"{sources_cell(s)} | {time_cell(s)} |")
             ref = res["min-energy"][mode]["throws"]
             for label, *_, modes in choices[1:]:
                 if mode in modes:
@@ -270,7 +272,7 @@ def sensitivity_points(runs: Runs, sources, throws: int):
 def sensitivity(runs: Runs, sources, throws: int, figure: Path | None) -> None:
     pts = sensitivity_points(runs, sources, throws)
     print(f"### Sensitivity: the ball, replan, realistic truth, one source scaled ({throws} throws a point, "
-          f"seed {runs.seed}; the others at their defaults)")
+          f"seed {runs.seed}; the others at their defaults; success k/n over the n planned of the {throws} throws)")
     print()
     print("| source (default) | x 0 | x 0.5 | x 1 | x 2 |")
     print("|---|---:|---:|---:|---:|")

@@ -194,7 +194,18 @@ class ThrowOutcome:
     commanded: tuple = ()             #: (theta, theta_dot) commanded at the hit
     swing: np.ndarray = None          #: the commanded swing sampled: rows (t, theta1, theta2)
     executed: tuple = ()              #: with the actuation error
-    estimate_error_at_hit: float = math.nan  #: |predicted - true| object position at the hit [m]
+    #: |predicted - true| object position at the hit [m], predicted by the filter from its last
+    #: frame before the command froze (``t_estimate``): the same frames in every mode, so the same
+    #: value in plan-once and replan
+    estimate_error_at_hit: float = math.nan
+    t_estimate: float = math.nan      #: frame time of that last filter update [s]
+    #: |predicted - true| object position at the hit [m] on the flight the first plan was made on
+    #: (the frame at ``t_plan``): what plan-once executes, and the same in every mode
+    estimate_error_first_plan: float = math.nan
+    #: the same on the flight the commanded plan was made on: the last re-plan that re-targeted
+    #: the swing (the frame at ``t_last_plan``); the first plan's in plan-once
+    estimate_error_last_plan: float = math.nan
+    t_last_plan: float = math.nan     #: frame time of the commanded plan [s]
     #: the same hit without the actuation error: separates actuation from estimation misses
     category_without_actuation: str = ""
     target_error_without_actuation: float = math.inf
@@ -402,6 +413,9 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
             out.t_plan, out.t_hit = t, t + plan.t_hit
             seg = swing.segment.shifted(t)
             out.commanded = (plan.theta, plan.theta_dot)
+            # where the planned flight puts the object at the hit (scored against the truth below)
+            at_first = at_last = np.array(pred.at(plan.t_hit)[:2], dtype=float)
+            out.t_last_plan = t
         else:
             # replan: the same hit time, in the first plan's time frame (its swing constraints);
             # the prediction is only needed up to the hit
@@ -419,6 +433,7 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
             seg = _Switched(seg, second, t_switch)
             out.commanded = (plan.theta, plan.theta_dot)
             out.replans += 1
+            at_last, out.t_last_plan = np.array(pred.at(out.t_hit - t)[:2], dtype=float), t
     if not out.planned:
         out.reason = out.reason or "no plan found while the object was in reach"
         out.category = categorize(out)
@@ -432,6 +447,9 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
     state = np.array([float(v) for v in truth.at(out.t_hit)])
     pred_now = ekf.predict(out.t_hit, covariance=False).mean
     out.estimate_error_at_hit = float(np.hypot(*(pred_now[:2] - state[:2])))
+    out.t_estimate = float(ekf.t)
+    out.estimate_error_first_plan = float(np.hypot(*(at_first - state[:2])))
+    out.estimate_error_last_plan = float(np.hypot(*(at_last - state[:2])))
     state_arm = state if arm.t == out.t_hit else np.array([float(v) for v in truth.at(arm.t)])
     # the truth's impact: its own friction under the realistic truth ([sim] mu), the planner's otherwise
     true_problem = problem.with_task(friction=S.truth.spec.mu) if S.truth is not None else problem
@@ -488,20 +506,60 @@ def miss_source(o: ThrowOutcome) -> str:
     return "actuation" if o.category_without_actuation == "success" else "estimation"
 
 
+#: the ideal truth's draws, as the realistic truth's per-throw record gives them: the nominal
+#: drag coefficient (factor 1) and no Magnus lift
+IDEAL_DRAWS = {"drag_factor": 1.0, "magnus_constant": 0.0}
+
+
 def throw_record(o: ThrowOutcome) -> dict:
-    """One throw for ``simulate --json`` under the realistic truth: its category and miss source,
-    the target error [m] of the executed hit and of each attribution step, the estimation error
-    of the object's position at the hit [m], the truth's draws (drag factor, Magnus constant
-    [-]), the plan's times [s] and re-plans."""
+    """One throw for ``simulate --json``, with the same keys under both truths: its category and
+    miss source; ``target_error_m``, the executed hit's closest approach to the target [m];
+    ``attribution_target_error_m``, the target error [m] of each step of the miss attribution
+    (the realistic truth's :data:`MISS_STEPS` and the arm's step; under the ideal truth its two
+    steps, "estimation": the commanded hit on the true object state, "actuation": the executed
+    hit; None without a plan); the position error of the predicted object at the hit [m] as the
+    filter predicted it from three frames: ``estimate_error_at_hit_m`` from its last frame before
+    the command froze (``t_estimate``; the same frames in every mode, so the same value in
+    plan-once and replan), ``estimate_error_first_plan_m`` from the frame of the first plan
+    (``t_plan``; what plan-once executes, the same in every mode) and
+    ``estimate_error_last_plan_m`` from the frame of the commanded plan (``t_last_plan``: the
+    last re-plan that re-targeted the swing; the first plan in plan-once); ``truth``, the throw's
+    draws (drag factor, Magnus constant [-]; :data:`IDEAL_DRAWS` under the ideal truth); the
+    absolute hit time ``t_hit`` [s] (frame times and t_hit from the release), the re-plans and
+    why there was no plan or no touch. Not finite values are None in the JSON."""
+    attribution = o.attribution
+    if attribution is None and o.planned:
+        attribution = {"estimation": o.target_error_without_actuation, "actuation": o.target_error}
     return {"index": o.index, "category": o.category, "miss_source": miss_source(o), "target_error_m": o.target_error,
-            "attribution_target_error_m": o.attribution, "estimate_error_at_hit_m": o.estimate_error_at_hit,
-            "truth": o.truth, "t_plan": o.t_plan, "t_hit": o.t_hit, "replans": o.replans, "reason": o.reason}
+            "attribution_target_error_m": attribution, "estimate_error_at_hit_m": o.estimate_error_at_hit,
+            "t_estimate": o.t_estimate, "estimate_error_first_plan_m": o.estimate_error_first_plan,
+            "estimate_error_last_plan_m": o.estimate_error_last_plan, "t_last_plan": o.t_last_plan,
+            "truth": o.truth if o.truth is not None else dict(IDEAL_DRAWS),
+            "t_plan": o.t_plan, "t_hit": o.t_hit, "replans": o.replans, "reason": o.reason}
+
+
+#: the normal quantile of a two-sided 95 % interval
+Z95 = 1.959963984540054
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """The Wilson score interval of a binomial proportion k / n (95 % by default); (nan, nan) for
+    n = 0."""
+    if n == 0:
+        return math.nan, math.nan
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def summarize(outcomes, label: str = "") -> dict:
     """Table II's categories (over throws with a plan, as the paper counts them), and the rest:
-    a JSON-ready dict with counts and percentages, planning times per frame [ms], the median
-    target error [m], the miss sources and the median number of re-plans."""
+    a JSON-ready dict with counts and percentages, the success rate of the planned throws with
+    its 95 % Wilson interval and the planned fraction beside it (the one definition of success
+    every table and text output uses: :func:`success_text`), planning times per frame [ms], the
+    median target error [m], the miss sources and the median number of re-plans."""
     n = len(outcomes)
     planned = [o for o in outcomes if o.planned]
     counts = {c: sum(o.category == c for o in planned) for c in CATEGORIES}
@@ -513,12 +571,16 @@ def summarize(outcomes, label: str = "") -> dict:
         if src:
             sources[src] = sources.get(src, 0) + 1
     pct = lambda k: 100.0 * k / len(planned) if planned else math.nan
+    k = counts["success"]
     return {
         "label": label,
         "throws": n,
         "planned": len(planned),
+        "planned_fraction": len(planned) / n if n else math.nan,
         "no_plan_fraction": (n - len(planned)) / n if n else math.nan,
         "table_ii": {c: {"count": counts[c], "percent": pct(counts[c])} for c in CATEGORIES},
+        "success": {"count": k, "of_planned": k / len(planned) if planned else math.nan,
+                    "ci95": list(wilson(k, len(planned)))},
         "planning_time_ms": {"frames": int(len(times)),
                              "median": float(np.median(times)) if len(times) else math.nan,
                              "p95": float(np.percentile(times, 95)) if len(times) else math.nan},
@@ -528,16 +590,32 @@ def summarize(outcomes, label: str = "") -> dict:
     }
 
 
+def success_text(success: int, planned: int) -> str:
+    """Success over the planned throws as every text output writes it: "k/n = p % [lo, hi]"
+    (the 95 % Wilson interval, in %), or "none planned"."""
+    if not planned:
+        return "none planned"
+    lo, hi = wilson(success, planned)
+    return f"{success}/{planned} = {100 * success / planned:.1f} % [{100 * lo:.1f}, {100 * hi:.1f}]"
+
+
+def planned_text(planned: int, throws: int) -> str:
+    """The planned fraction as every text output writes it beside the success: "n/N (p %)"."""
+    return f"{planned}/{throws} ({100 * planned / throws:.1f} %)" if throws else "0/0"
+
+
 def format_summary(summaries, paper_key=None) -> str:
-    """A text table of :func:`summarize` results, one row per summary, with the paper's Table II
-    row for ``paper_key`` (a key of :data:`PAPER_TABLE_II`) if given, then one line of planning
-    times [ms] and target errors [cm] per summary."""
+    """A text table of :func:`summarize` results, one row per summary (counts and % of the
+    planned throws, as Table II counts them), with the paper's Table II row for ``paper_key`` (a
+    key of :data:`PAPER_TABLE_II`) if given, then one line per summary: the planned fraction,
+    the success over the planned throws with its 95 % interval (:func:`success_text`), planning
+    times [ms] and target errors [cm]."""
     def num(v, spec, unit=""):
         """A number with its unit, or "none" where nothing was measured (no plan, no frame)."""
         return f"{v:{spec}}{unit}" if v is not None and math.isfinite(v) else "none"
 
     lines = []
-    head = f"{'':<22}" + "".join(f"{c:>16}" for c in CATEGORIES)
+    head = f"{'(% of planned throws)':<22}" + "".join(f"{c:>16}" for c in CATEGORIES)
     lines.append(head)
     for s in summaries:
         row = "".join(f"{s['table_ii'][c]['count']:>7} ({num(s['table_ii'][c]['percent'], '5.1f', '%'):>6})"
@@ -551,8 +629,10 @@ def format_summary(summaries, paper_key=None) -> str:
     for s in summaries:
         pt = s["planning_time_ms"]
         err = s["median_target_error_m"]
-        lines.append(f"{s['label']}: {s['planned']} of {s['throws']} throws planned (no plan: "
-                     f"{num(100 * s['no_plan_fraction'], '.1f', ' %')}); planning time per frame median "
+        lines.append(f"{s['label']}: {s['planned']} of {s['throws']} throws planned "
+                     f"({num(100 * s['planned_fraction'], '.1f', ' %')}); success "
+                     f"{success_text(s['success']['count'], s['planned'])}"
+                     f"{' of the planned' if s['planned'] else ''}; planning time per frame median "
                      f"{num(pt['median'], '.2f', ' ms')}, p95 {num(pt['p95'], '.2f', ' ms')} over {pt['frames']} frames; "
                      f"median target error {num(err * 100 if err is not None else None, '.1f', ' cm')}; "
                      "misses by source: "

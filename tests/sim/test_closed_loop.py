@@ -148,3 +148,153 @@ def test_noisy_outcomes_match_an_independent_recomputation(ball):
         want = "success" if err < 0.1 else "close" if err < 0.3 else "missed target"
         assert o.category == want, (o.index, err)
     assert touched >= 4, f"only {touched} of {len(out)} noisy throws touched: the test would be vacuous"
+
+
+# --- what the per-throw records say (issue 19, issue 21's note) ------------------------------
+
+def _predicted_error(o, hand, k, g, t_frame):
+    """|predicted - true| object position at o's hit, the prediction integrated here from the
+    filter's mean at the frame at ``t_frame`` (its FrameRecord), the truth from the release."""
+    from scipy.integrate import solve_ivp
+
+    f = next(f for f in o.frames if f.t == t_frame)
+    sol = solve_ivp(_drag_rhs(k, g), (0.0, o.t_hit - t_frame), list(f.estimate[:4]), method="DOP853",
+                    rtol=RTOL, atol=ATOL)
+    assert sol.success
+    return math.hypot(*(sol.y[:2, -1] - _true_state(hand[o.index], k, g, o.t_hit)[:2]))
+
+
+#: the loop's predictions are RK4 at 1/300 s (about 1e-10 m over a 0.5 s flight, MISS_STEP's note)
+#: against DOP853 at 1e-12 here; measured 1e-11 m. The errors compared are millimetres
+PREDICTION_TOL = 1e-9
+
+
+def test_prediction_errors_at_the_hit_are_taken_where_the_record_says(ball):
+    """Bug caught: a per-throw prediction error at the hit that does not say from which frame it
+    was predicted, and is the same in plan-once and replan on every throw (issue 21: it is the
+    filter's last frame before the command froze, not the frame the executed plan was made on).
+
+    Noisy ball throws in both modes. For each planned throw the three errors of the record are
+    recomputed here from the filter's mean at the frame the record names (its FrameRecord),
+    integrated to the hit with drag by scipy's DOP853, against the true state integrated from the
+    release: ``estimate_error_first_plan`` from ``t_plan``, ``estimate_error_last_plan`` from
+    ``t_last_plan`` (the last re-plan that re-targeted the swing), ``estimate_error_at_hit`` from
+    ``t_estimate`` (the last frame the filter took before the hit)."""
+    from bat_opt.sim.closed_loop import simulate_settings
+
+    (once, again), hand = simulate_settings(ball, 4, 4, [LoopSettings(mode="plan-once"), LoopSettings(mode="replan")],
+                                            progress=False)
+    k = drag_for(ball.object.shape, ball.object.mass).k(ball.object.mass)
+    g = ball.model.gravity
+    checked = 0
+    for o in once + again:
+        if not o.planned:
+            continue
+        checked += 1
+        assert o.t_plan <= o.t_last_plan <= o.t_estimate < o.t_hit and o.t_estimate == o.frames[-1].t
+        for err, t in ((o.estimate_error_first_plan, o.t_plan), (o.estimate_error_last_plan, o.t_last_plan),
+                       (o.estimate_error_at_hit, o.t_estimate)):
+            assert err == pytest.approx(_predicted_error(o, hand, k, g, t), abs=PREDICTION_TOL), (o.index, t)
+    assert checked >= 6, f"only {checked} planned throws: the test would be vacuous"
+    for a, b in zip(once, again):
+        if a.planned:
+            # plan-once executes its first plan; replan's first plan is the same plan, from the same frame
+            assert (a.t_last_plan, a.estimate_error_last_plan) == (a.t_plan, a.estimate_error_first_plan)
+            assert (b.t_plan, b.estimate_error_first_plan) == (a.t_plan, a.estimate_error_first_plan)
+    # replan commands later plans: its last plan's frame is later than its first on some throw
+    assert any(b.planned and b.t_last_plan > b.t_plan for b in again)
+
+
+def test_simulate_json_gives_per_throw_records_under_both_truths(run, ball):
+    """Bug caught: ``simulate --json`` under the ideal truth without per-throw records (issue 19:
+    the README's noiseless "worst 0.45 mm" could not be checked), or records whose keys differ
+    between the ideal and the realistic truth.
+
+    The ideal records from the CLI, noiseless: every planned throw is within 1 mm of the target
+    (the loop's own accuracy), its attribution's "actuation" step is the executed hit's error and
+    its draws the nominal ones; the realistic record's keys, from one throw run here, are the same."""
+    import json
+    from dataclasses import replace
+
+    from bat_opt.sim.closed_loop import run_throw, throw_record
+    from bat_opt.sim.truth import with_truth
+
+    code, out, err = run("simulate", "--throws", "3", "--seed", "1",
+                         "--mode", "plan-once", "--noiseless", "--json")
+    assert code == 0, err
+    doc = json.loads(out)
+    assert doc["truth"] == {"truth": "ideal", "drop": 0.0}
+    records = doc["throws"]["plan-once"]
+    assert [r["index"] for r in records] == [0, 1, 2]
+    planned = [r for r in records if r["category"] != "no plan"]
+    assert planned, "no throw planned: the records' values go unchecked"
+    for r in planned:
+        assert r["target_error_m"] < 1e-3
+        assert r["attribution_target_error_m"]["actuation"] == r["target_error_m"]
+        assert r["truth"] == {"drag_factor": 1.0, "magnus_constant": 0.0}
+        assert r["t_plan"] <= r["t_last_plan"] <= r["t_estimate"] < r["t_hit"]
+    P = replace(ball, sim=replace(ball.sim, arm="ideal"))
+    hand = world.random_hand_throws(np.random.default_rng(1), 1, around=P)
+    o = run_throw(P, hand[0], with_truth(LoopSettings(mode="plan-once"), P, 1, "realistic"), 1_000_003, 0)
+    assert set(throw_record(o)) == set(records[0])   # a record has every key, planned or not
+
+
+def _benchmark(name):
+    """A benchmark script as a module (its functions, not its main)."""
+    import importlib.util
+
+    from conftest import ROOT
+
+    spec = importlib.util.spec_from_file_location(f"_bench_{name}", ROOT / "benchmarks" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _wilson_by_root_finding(k, n):
+    """The 95 % Wilson bounds as the roots in p of (k/n - p)^2 = z^2 p (1 - p) / n (brentq), not
+    the closed form."""
+    from scipy.optimize import brentq
+    from scipy.stats import norm
+
+    z, p = norm.ppf(0.975), k / n
+    f = lambda q: (p - q) ** 2 - z * z * q * (1 - q) / n
+    lo = 0.0 if k == 0 else brentq(f, 0.0, p - 1e-15 if k == n else p)
+    hi = 1.0 if k == n else brentq(f, p, 1.0)
+    return lo, hi
+
+
+def test_success_is_over_the_planned_throws_with_the_planned_fraction_everywhere():
+    """Bug caught: two definitions of success (issue 19: the README's friction table counted over
+    all throws, Table II over the planned ones, so the same ideal ball read 91 % in one place and
+    100 % in another); a success printed without the planned fraction it is counted over; and the
+    text "100.0 % [51.0, 100.0] %" (the unit twice).
+
+    10 throws, 9 planned, all 9 a success: 100 % of the planned, 90 % planned, in the summary,
+    simulate's text, sweep's formatter and both benchmarks' tables; the interval from the Wilson
+    score equation solved by root finding."""
+    from bat_opt.sim.closed_loop import format_summary, planned_text, success_text
+
+    outs = [ThrowOutcome(i, planned=True, touched=True, target_error=0.01, category="success",
+                         category_without_actuation="success") for i in range(9)] + [ThrowOutcome(9)]
+    s = summarize(outs, "ball")
+    assert s["planned_fraction"] == 0.9 and s["success"]["of_planned"] == 1.0
+    lo, hi = _wilson_by_root_finding(9, 9)
+    assert s["success"]["ci95"] == pytest.approx([lo, hi], abs=1e-9)
+    want = f"9/9 = 100.0 % [{100 * lo:.1f}, 100.0]"
+    assert success_text(9, 9) == want and planned_text(9, 10) == "9/10 (90.0 %)"
+    text = format_summary([s])
+    assert "9 of 10 throws planned (90.0 %); success " + want + " of the planned" in text
+    row, point = _benchmark("friction").closed_loop_row("ball", 0.0, 0.0, outs)
+    assert row.startswith("| ball | 0.0 | 0.0 | 9/10 (90.0 %) | " + want + " |")
+    assert point == pytest.approx((1.0, lo, hi), abs=1e-9)
+    table = _benchmark("truth_table")
+    assert table.success_cell(s) == want and table.planned_cell(s) == "9/10 (90.0 %)"
+    for t in (text, row, want):
+        assert "] %" not in t and "90.0 %)" not in want
+    # 2 of 7 planned: the rate is of the 7, never of the 10 throws
+    outs = outs[:2] + [ThrowOutcome(i, planned=True, touched=False, category="missed object") for i in range(2, 7)]
+    outs += [ThrowOutcome(i) for i in range(7, 10)]
+    lo, hi = _wilson_by_root_finding(2, 7)
+    assert success_text(2, 7) == f"2/7 = 28.6 % [{100 * lo:.1f}, {100 * hi:.1f}]"
+    assert summarize(outs)["success"]["of_planned"] == pytest.approx(2 / 7)
