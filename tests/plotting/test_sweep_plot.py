@@ -97,3 +97,29 @@ def test_every_numeric_problem_key_has_a_unit():
                if kind not in ("str", "bool")}
     assert numeric - set(UNITS) == set()
     assert set(UNITS) - numeric == set(), "a unit for a key the schema does not have"
+
+
+def test_sweep_prints_the_interval_once_with_the_planned_fraction(run, tmp_path):
+    """Bug caught: sweep's text "100.0 % [51.0, 100.0] %" (the unit after the interval as well as
+    before it), and a success rate printed without the fraction of throws it is counted over;
+    the figure is written from the same rows."""
+    import re
+
+    png = tmp_path / "s.png"
+    code, out, err = run("sweep", "--param", "task.restitution=0.8,0.85", "--throws", "2", "--plot", png)
+    assert code == 0, err
+    rows = [line for line in out.splitlines() if line.lstrip().startswith("task.restitution=")]
+    assert len(rows) == 2
+    pattern = (r"planned (\d+)/2 \((\d+\.\d) %\) +success (?:(\d+)/(\d+) = (\d+\.\d) % "
+               r"\[(\d+\.\d), (\d+\.\d)\]|none planned)$")
+    for line in rows:
+        m = re.search(pattern, line)
+        assert m, line
+        n = int(m[1])
+        assert float(m[2]) == pytest.approx(100 * n / 2, abs=0.05)
+        if m[3] is not None:
+            k = int(m[3])
+            assert int(m[4]) == n and float(m[5]) == pytest.approx(100 * k / n, abs=0.05)
+            lo, hi = wilson(k, n)
+            assert (float(m[6]), float(m[7])) == pytest.approx((100 * lo, 100 * hi), abs=0.05)
+    assert png.stat().st_size > 0
