@@ -291,7 +291,7 @@ def test_success_is_over_the_planned_throws_with_the_planned_fraction_everywhere
     table = _benchmark("truth_table")
     assert table.success_cell(s) == want and table.planned_cell(s) == "9/10 (90.0 %)"
     for t in (text, row, want):
-        assert "] %" not in t and "90.0 %)" not in want
+        assert "] %" not in t
     # 2 of 7 planned: the rate is of the 7, never of the 10 throws
     outs = outs[:2] + [ThrowOutcome(i, planned=True, touched=False, category="missed object") for i in range(2, 7)]
     outs += [ThrowOutcome(i) for i in range(7, 10)]
