@@ -19,7 +19,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
-from bat_opt.problem import ProblemError, problem_from_dict
+from bat_opt.problem import ProblemError, problem_from_dict, toml_value
 from bat_opt.sim.closed_loop import LoopSettings, summarize, throw_task
 from bat_opt.sim.truth import with_truth
 from bat_opt.sim.world import random_hand_throws
@@ -88,6 +88,18 @@ def parse_param(spec: str) -> Param:
 
 #: keys a sweep cannot set: the closed loop chooses the hit time itself
 NOT_SWEPT = {"task.hit_time": "the closed loop chooses the hit time itself (Algorithm 1)"}
+#: the tables whose keys only the realistic truth reads (the ideal truth has none of its error sources)
+REALISTIC_ONLY = ("sim",)
+
+
+def check_truth(params, truth: str) -> None:
+    """A swept key the truth does not read would give the same row for every value: refused."""
+    if truth != "realistic":
+        for p in params:
+            if p.table in REALISTIC_ONLY:
+                raise SweepError(f"--param {p.name}: does not apply under --truth {truth}, which has none of the "
+                                 f"[{p.table}] error sources (every value would give the same rows); give --truth "
+                                 f"realistic")
 
 
 def combinations(params) -> list[dict]:
@@ -117,7 +129,7 @@ def problem_for(data: dict, combo: dict, name: str = ""):
     try:
         return problem_from_dict(tables, name=name)
     except ProblemError as e:
-        raise SweepError(f"--param {', '.join(f'{k}={v}' for k, v in combo.items())}: {e}") from None
+        raise SweepError(f"--param {', '.join(f'{k}={toml_value(v)}' for k, v in combo.items())}: {e}") from None
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -141,6 +153,7 @@ def run(data: dict, params, throws: int, seed: int, settings: LoopSettings, sche
     with its 95 % interval. All throws of all combinations are tasks on the same scheduler.
     ``truth`` "realistic": each combination under its own problem's [sim] table
     (:func:`bat_opt.sim.truth.with_truth`), so ``sim.*`` keys sweep the error sources."""
+    check_truth(params, truth)
     combos = combinations(params)
     problems = [problem_for(data, c, name).with_task(hit_time=None) for c in combos]
     tasks = [(P, h, settings if truth == "ideal" else with_truth(settings, P, seed, truth), seed * 1_000_003 + i, i,

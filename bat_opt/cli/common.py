@@ -214,6 +214,25 @@ def check_parent(flag: str, p: Path) -> Path:
     return p
 
 
+def check_distinct_outputs(*outputs) -> None:
+    """Before any work: no file is given to two output options (``--plot X --animate X`` would
+    write one over the other). ``outputs``: (flag, path) pairs; None paths are left out. One file
+    by any name: ``x.png``, ``./x.png``, a symlink or a hard link to it."""
+    seen = []
+    for flag, path in outputs:
+        if path is None:
+            continue
+        real = os.path.realpath(path)
+        for other_flag, other, other_real in seen:
+            same = real == other_real
+            with contextlib.suppress(OSError):
+                same = same or os.path.samefile(real, other_real)
+            if same:
+                raise UsageError(f"{flag} {path}: is the file of {other_flag} {other} too; give each output its "
+                                 f"own file")
+        seen.append((flag, path, real))
+
+
 #: the NLP solvers a planner's ``solver`` option takes (formulations._nlp.SOLVERS; the CLI does
 #: not import the formulations, a test holds the two equal)
 SOLVER_CHOICES = ("sqp", "ipopt")
@@ -237,9 +256,33 @@ def check_solver(args, planners) -> None:
 
 
 def hit_time_arg(p):
-    """--hit-time T."""
+    """--hit-time T, and --ignore-hit-time (plan as if the file set none)."""
     p.add_argument("--hit-time", type=float, metavar="T",
                    help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
+    ignore_hit_time_arg(p, "plan as if the problem file set no [task] hit_time: scan the hit times (Algorithm 1), "
+                           "or let a planner that chooses the hit time choose it")
+
+
+#: why a closed-loop command (simulate, sweep) takes no hit time
+LOOP_CHOOSES_HIT_TIME = "the closed loop chooses the hit time itself (Algorithm 1)"
+
+
+def ignore_hit_time_arg(p, what=None):
+    """--ignore-hit-time: drop the problem file's ``task.hit_time`` (needs one to drop)."""
+    p.add_argument("--ignore-hit-time", action="store_true",
+                   help=what or "run a problem file that sets [task] hit_time (a setting of solve) without it: "
+                                f"{LOOP_CHOOSES_HIT_TIME}; without this flag such a file is refused")
+
+
+def check_loop_hit_time(args, hit_time, command: str) -> None:
+    """The problem file's ``task.hit_time`` (``hit_time``, None if unset) cannot apply to a closed
+    loop: refused unless --ignore-hit-time says to drop it (which in turn needs a hit time to drop)."""
+    if hit_time is not None and not args.ignore_hit_time:
+        raise UsageError(f"task.hit_time = {hit_time:g} ({args.problem}): does not apply to {command}: "
+                         f"{LOOP_CHOOSES_HIT_TIME}; remove hit_time from [task], or give --ignore-hit-time")
+    if hit_time is None and args.ignore_hit_time:
+        raise UsageError(f"--ignore-hit-time: does not apply: {args.problem or 'the built-in default problem'} sets "
+                         f"no [task] hit_time")
 
 
 def _file_mode(path: Path) -> int:
@@ -318,10 +361,24 @@ def say(args, line: str) -> None:
 
 
 def apply_hit_time(args, problem, planner):
-    """``--hit-time`` into the problem's task (validated), if the planner takes a hit time."""
+    """``--hit-time`` into the problem's task (validated), if the planner takes a hit time; the
+    file's ``task.hit_time`` is refused by a planner that chooses the hit time itself."""
+    takes = "hit_time" in planner.Options.__dataclass_fields__
+    if args.ignore_hit_time:
+        if args.hit_time is not None:
+            raise UsageError(f"--ignore-hit-time: does not apply with --hit-time {args.hit_time:g}, which replaces the "
+                             f"file's hit time anyway; give one or the other")
+        if problem.task.hit_time is None:
+            raise UsageError(f"--ignore-hit-time: does not apply: {args.problem or 'the built-in default problem'} "
+                             f"sets no [task] hit_time")
+        return problem.with_task(hit_time=None)
     if args.hit_time is None:
+        if problem.task.hit_time is not None and not takes:
+            raise UsageError(f"task.hit_time = {problem.task.hit_time:g} ({args.problem}): does not apply to --planner "
+                             f"{planner.name}, which chooses the hit time itself; remove hit_time from [task], or "
+                             f"give --ignore-hit-time")
         return problem
-    if "hit_time" not in planner.Options.__dataclass_fields__:
+    if not takes:
         raise UsageError(f"--hit-time {args.hit_time}: does not apply to --planner {planner.name}, which chooses the "
                          f"hit time itself")
     return as_flag(lambda: problem.with_task(hit_time=args.hit_time), "task", {"hit_time": args.hit_time})

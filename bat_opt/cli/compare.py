@@ -8,9 +8,9 @@ import json
 
 import numpy as np
 
-from bat_opt.cli.common import (EXIT_OK, MAX_RANDOM, UsageError, as_flag, bounded_int, check_output_path,
-                                check_plot_path, check_solver, check_workers, save, say, scheduler_args, seed_arg,
-                                solver_arg, write_file)
+from bat_opt.cli.common import (EXIT_OK, MAX_RANDOM, UsageError, as_flag, bounded_int, check_distinct_outputs,
+                                check_output_path, check_plot_path, check_solver, check_workers, save, say,
+                                scheduler_args, seed_arg, solver_arg, write_file)
 from bat_opt.planners import get_planner, make_options, planner_names
 from bat_opt.problem import check_friction, load_problem
 
@@ -26,8 +26,9 @@ def add_arguments(p) -> None:
     seed_arg(p)
     p.add_argument("--planners", default="discretised,nlp", metavar="LIST",
                    help="comma-separated: " + ", ".join(planner_names()))
-    p.add_argument("--starts", default="branches",
-                   help="multi-start strategy of the planners that take one (the NLPs: best, branches, all)")
+    p.add_argument("--starts", metavar="STRATEGY",
+                   help="multi-start strategy of the planners that take one (the NLPs: best, branches, all; "
+                        "default: branches)")
     p.add_argument("--friction", type=float, metavar="MU",
                    help="Coulomb coefficient between bat and object for every problem (overrides [task] friction)")
     solver_arg(p)
@@ -47,23 +48,26 @@ def run(args) -> int:
     if bad or not planners:
         raise UsageError(f"--planners {args.planners}: unknown {', '.join(bad) or 'empty list'}; "
                          f"choose from {', '.join(planner_names())}")
-    for name in planners:  # the options are the planners' to validate
-        p = get_planner(name)
-        if "starts" in p.Options.__dataclass_fields__:
-            make_options(p, starts=args.starts)
+    takes_starts = [n for n in planners if "starts" in get_planner(n).Options.__dataclass_fields__]
+    if args.starts is not None and not takes_starts:
+        raise UsageError(f"--starts {args.starts}: does not apply to --planners {', '.join(planners)}, which take no "
+                         f"multi-start strategy (the NLPs do)")
+    for name in takes_starts:  # the options are the planners' to validate
+        make_options(get_planner(name), starts=args.starts or "branches")
     check_solver(args, planners)
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
     check_workers(args)
     csv_path = check_output_path("--csv", args.csv)
     check_plot_path(args.plot)
+    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot))
     problems = [load_problem(p) for p in args.problems] + random_problems(args.random, args.seed)
     if not problems:
         raise UsageError("no problems: give PROBLEM.toml files or --random N")
     if args.friction is not None:
         mu = args.friction
         problems = [as_flag(lambda: check_friction(p.with_task(friction=mu)), "task", {"friction": mu}) for p in problems]
-    rows, plans = compare.run(problems, planners, starts=args.starts, solver=args.solver,
+    rows, plans = compare.run(problems, planners, starts=args.starts or "branches", solver=args.solver,
                              scheduler=args.scheduler, workers=args.workers)
     summary = compare.summarize(rows, planners)
     if args.json:

@@ -10,9 +10,9 @@ import numpy as np
 from dataclasses import replace
 
 from bat_opt import solve
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_output_path,
-                                check_parent, check_plot_path, fmt_vec, hit_time_arg, load, model_args, planner_arg,
-                                problem_arg, save, say, write_file)
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_distinct_outputs,
+                                check_output_path, check_parent, check_plot_path, fmt_vec, hit_time_arg, load,
+                                model_args, planner_arg, problem_arg, save, say, write_file)
 from bat_opt.planners import get_planner
 from bat_opt.trajectory import GENERATORS
 from bat_opt.trajectory.base import FOLLOWS
@@ -45,12 +45,18 @@ def run(args) -> int:
     fmt = args.format
     directory = (fmt or (Path(args.out).suffix.lstrip(".").lower() if args.out else "")) in DIRECTORY_FORMATS
     out = check_bag_path("--out", args.out) if directory else check_output_path("--out", args.out)
+    ext = out.suffix.lstrip(".").lower() if out is not None else ""
     if out is not None and fmt is None:
-        ext = out.suffix.lstrip(".").lower()
         if ext not in FORMATS:
             raise UsageError(f"--out {args.out}: cannot tell the format from {ext or '(no extension)'!r}; give "
                              f"--format {'|'.join(FORMATS)}")
         fmt = ext
+    elif ext in FORMATS and ext != fmt:
+        # the extension names a format: a file that says json and holds CSV is read wrongly later
+        name = ("a directory name without a file format's extension" if fmt in DIRECTORY_FORMATS else
+                f"a file name ending in .{fmt}")
+        raise UsageError(f"--out {args.out}: its extension says {ext}, but --format is {fmt}; give {name}, or leave "
+                         f"--format out (it is taken from the extension)")
     fmt = fmt or "csv"
     if fmt == "npz" and out is None:
         raise UsageError("--format npz: needs --out FILE (binary)")
@@ -62,6 +68,7 @@ def run(args) -> int:
     planner = get_planner(args.planner)
     problem = apply_hit_time(args, problem, planner)
     check_plot_path(args.plot)
+    check_distinct_outputs(("--out", args.out), ("--plot", args.plot))
     # a generator that follows only one swing model (Ruckig: the jerk-limited (29)) gets plans made
     # for it, unless the user chose the model explicitly (on the command line or in the file)
     needed = FOLLOWS.get(args.generator)

@@ -29,6 +29,17 @@ def run(args) -> int:
     if args.selection:
         raise UsageError(f"--selection {args.selection}: does not apply to poses, which lists every feasible pose "
                          f"without choosing one")
+    # the poses are the geometry's ((16)-(19), (13), (14), the joint ranges), found without joint
+    # rates: what acts only on the rates, the swing or the choice would be silently ignored
+    for flag, value, why in (("--brake", "" if args.brake else None, "the follow-through check acts on the joint "
+                              "rates of a hit state"),
+                             ("--swing-model", args.swing_model, "the swing model bounds the joint rates, (29)"),
+                             ("--impact", args.impact, "the impact model sets the batting velocity v_bn and the "
+                              "rates, not which poses reach the target ((13), (14))"),
+                             ("--energy", args.energy, "the energy model ranks hit states, it does not remove poses")):
+        if value is not None:
+            raise UsageError(f"{flag}{' ' + value if value else ''}: does not apply to poses, which lists the "
+                             f"feasible poses without their joint rates ({why})")
     problem = load(args)
     as_flag(lambda: problem.with_task(hit_time=args.time), "task", {"hit_time": args.time}, {"hit_time": "--time"})  # > tau_p
     check_plot_path(args.plot)

@@ -7,6 +7,7 @@ import sys
 from dataclasses import replace
 
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError, animate_arg, bounded_int,
+                                check_distinct_outputs, check_loop_hit_time, ignore_hit_time_arg,
                                 check_animation_path, check_plot_path, check_workers, planner_arg, problem_arg,
                                 save, save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
@@ -33,6 +34,7 @@ def add_arguments(p) -> None:
                    help="ideal: the truth is the filter's flight model, the camera's noise and the commanded hit "
                         "plus the actuation noise; realistic: adds the problem's [sim] error sources (per-throw "
                         "drag, Magnus lift, camera latency, calibration, jitter, drops; docs/truth.md)")
+    ignore_hit_time_arg(p)
     p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
     p.add_argument("--drop", type=float, default=None, metavar="P",
                    help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
@@ -59,9 +61,11 @@ def run(args) -> int:
                          f"{', '.join(closed_loop_planners)} (a planner that can spread its scan over camera frames)")
     check_plot_path(args.plot)
     animation = _check_animate(args)
+    check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate))
     problem = load_problem(args.problem) if args.problem else default_problem()
-    if problem.task.hit_time is not None:
-        problem = replace(problem, task=replace(problem.task, hit_time=None))  # the loop chooses
+    check_loop_hit_time(args, problem.task.hit_time, NAME)
+    if problem.task.hit_time is not None:   # --ignore-hit-time: the loop chooses
+        problem = replace(problem, task=replace(problem.task, hit_time=None))
     from bat_opt.sim.world import nominal_hit_point
 
     try:

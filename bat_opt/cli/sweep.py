@@ -8,8 +8,9 @@ import json
 import math
 from pathlib import Path
 
-from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_output_path, check_plot_path,
-                                check_workers, planner_arg, problem_arg, save, say, scheduler_args, seed_arg,
+from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_distinct_outputs,
+                                check_loop_hit_time, check_output_path, check_plot_path, check_workers,
+                                ignore_hit_time_arg, planner_arg, problem_arg, save, say, scheduler_args, seed_arg,
                                 write_file)
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, planner_names
@@ -31,7 +32,9 @@ def add_arguments(p) -> None:
     seed_arg(p)
     p.add_argument("--mode", default="plan-once", choices=MODES, help="closed-loop mode")
     p.add_argument("--truth", default="ideal", choices=TRUTHS,
-                   help="the simulated truth (bat-opt simulate --truth); realistic: sim.* keys sweep its error sources")
+                   help="the simulated truth (bat-opt simulate --truth); realistic: sim.* keys sweep its error sources "
+                        "(refused under ideal, which has none)")
+    ignore_hit_time_arg(p)
     planner_arg(p, "planner of each frame: one that can spread its scan over camera frames")
     scheduler_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -52,16 +55,19 @@ def run(args) -> int:
         raise UsageError(f"--planner {args.planner}: the closed loop plans with one of {', '.join(closed)}")
     csv_path = check_output_path("--csv", args.csv)
     check_plot_path(args.plot)
+    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot))
     try:
         params = [sweep.parse_param(s) for s in args.param]
         sweep.combinations(params)
+        sweep.check_truth(params, args.truth)
     except sweep.SweepError as e:
         raise UsageError(str(e)) from None
     data = problem_data(args.problem)
     name = DEFAULT_NAME if args.problem is None else Path(args.problem).stem
     try:
         for combo in sweep.combinations(params):   # every combination validated before any work
-            sweep.problem_for(data, combo, name)
+            hit_time = sweep.problem_for(data, combo, name).task.hit_time   # (task.hit_time is not swept)
+        check_loop_hit_time(args, hit_time, NAME)
         settings = LoopSettings(mode=args.mode, planner=args.planner)
         rows = sweep.run(data, params, args.throws, args.seed, settings, scheduler=args.scheduler,
                          workers=args.workers, name=name, truth=args.truth)

@@ -37,7 +37,8 @@ def test_compare_is_the_same_on_one_and_two_workers(capsys):
 
 
 def test_simulate_is_the_same_on_one_and_two_workers(capsys):
-    argv = ["simulate", EXAMPLES / "fig8a_pingpong.toml", "--throws", "4", "--seed", "3", "--mode", "replan", "--json"]
+    argv = ["simulate", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--throws", "4", "--seed", "3", "--mode",
+            "replan", "--json"]
     one, two = _json(capsys, *argv, "--workers", "1"), _json(capsys, *argv, "--workers", "2")
     assert one == two and one["summaries"][0]["throws"] == 4
 
@@ -65,8 +66,8 @@ def test_simulate_runs_on_an_external_scheduler(capsys, tmp_path):
             time.sleep(0.2)
         worker = subprocess.Popen([py, "-m", "distributed.cli.dask_worker", addr, "--nthreads", "1", "--nworkers", "1",
                                    "--no-dashboard"], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
-        argv = ["simulate", EXAMPLES / "fig8a_pingpong.toml", "--throws", "3", "--seed", "5", "--mode", "plan-once",
-                "--json"]
+        argv = ["simulate", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--throws", "3", "--seed", "5",
+                "--mode", "plan-once", "--json"]
         remote = _json(capsys, *argv, "--scheduler", addr)
         local = _json(capsys, *argv)
         assert remote == local

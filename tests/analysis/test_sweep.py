@@ -54,8 +54,8 @@ def test_wilson_interval_against_its_closed_form_by_another_route():
 def test_the_sweep_command_prints_writes_and_plots(capsys, tmp_path):
     """A crawling arm (Omega 0.01 rad/s) plans nothing, the Table I arm plans most throws: the two
     rows must differ, so a sweep that does not set the key it names is caught."""
-    argv = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--param", "arm.omega=[0.01,0.01];[0.85,5.0]",
-            "--throws", "3", "--seed", "1", "--csv", tmp_path / "s.csv", "--plot", tmp_path / "s.png"]
+    argv = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--param",
+            "arm.omega=[0.01,0.01];[0.85,5.0]", "--throws", "3", "--seed", "1", "--csv", tmp_path / "s.csv", "--plot", tmp_path / "s.png"]
     code, out, err = run_cli(capsys, *argv)
     assert code == 0, err
     lines = (tmp_path / "s.csv").read_text().splitlines()

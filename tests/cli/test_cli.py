@@ -265,8 +265,8 @@ def test_solver_option_reaches_the_nlps(capsys, tmp_path):
 
 
 def test_simulate_cli(capsys):
-    code, out, err = run_cli(capsys, "simulate", EXAMPLES / "fig8a_pingpong.toml", "--throws", 3, "--seed", 2,
-                             "--mode", "plan-once", "--json")
+    code, out, err = run_cli(capsys, "simulate", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--throws", 3,
+                             "--seed", 2, "--mode", "plan-once", "--json")
     assert code == 0, err
     d = json.loads(out)
     s = d["summaries"][0]

@@ -122,3 +122,126 @@ def test_compare_names_the_file_that_failed(capsys, tmp_path):
     bad.write_text(good.read_text().replace("mass = 0.0027", "mass = -1.0"))
     code, out, err = run_cli(capsys, "compare", good, bad, "--planners", "discretised")
     refused(code, out, err, f"{bad}: object.mass = -1.0: must be > 0 kg")
+
+
+# --- options that do not apply ------------------------------------------------------------------
+
+PINGPONG = EXAMPLES / "fig8a_pingpong.toml"   # sets task.hit_time = 0.45
+
+
+@pytest.mark.parametrize("argv, words", [
+    (["solve", "--hit-time", "0.39", "--policy", "min-energy"],
+     ["--policy min-energy: does not apply with --hit-time 0.39"]),
+    (["solve", PINGPONG, "--policy", "min-energy"],
+     ["--policy min-energy: does not apply", "task.hit_time = 0.45", "--ignore-hit-time"]),
+    (["solve", PINGPONG, "--planner", "nlp", "--policy", "min-energy"], ["--policy min-energy: does not apply"]),
+    (["solve", "--ignore-hit-time"], ["--ignore-hit-time: does not apply", "sets no [task] hit_time"]),
+    (["solve", PINGPONG, "--ignore-hit-time", "--hit-time", "0.4"], ["--ignore-hit-time: does not apply with --hit-time 0.4"]),
+    (["solve", PINGPONG, "--planner", "nlp-free-time"],
+     ["task.hit_time = 0.45", "does not apply to --planner nlp-free-time", "--ignore-hit-time"]),
+    (["export", PINGPONG, "--planner", "nlp-free-time"], ["task.hit_time = 0.45", "does not apply"]),
+    (["compare", "--random", "2", "--planners", "discretised", "--starts", "all"],
+     ["--starts all: does not apply to --planners discretised"]),
+    (["poses", "--time", "0.39", "--brake"], ["--brake: does not apply to poses"]),
+    (["poses", "--time", "0.39", "--swing-model", "jerk-limited"], ["--swing-model jerk-limited: does not apply to poses"]),
+    (["poses", "--time", "0.39", "--impact", "paper"], ["--impact paper: does not apply to poses"]),
+    (["poses", "--time", "0.39", "--energy", "paper"], ["--energy paper: does not apply to poses"]),
+    (["sweep", "--param", "sim.drag_spread=0,0.2", "--throws", "2"],
+     ["--param sim.drag_spread: does not apply under --truth ideal", "give --truth realistic"]),
+    (["sweep", PINGPONG, "--param", "task.restitution=0.5,0.8", "--throws", "2"],
+     ["task.hit_time = 0.45", "does not apply to sweep: the closed loop chooses the hit time itself", "--ignore-hit-time"]),
+    (["sweep", "--param", "task.restitution=0.5,0.8", "--throws", "2", "--ignore-hit-time"],
+     ["--ignore-hit-time: does not apply"]),
+    (["simulate", PINGPONG, "--throws", "2"],
+     ["task.hit_time = 0.45", "does not apply to simulate: the closed loop chooses the hit time itself",
+      "remove hit_time from [task], or give --ignore-hit-time"]),
+    (["simulate", "--throws", "2", "--ignore-hit-time"], ["--ignore-hit-time: does not apply"]),
+    (["export", "--out", "{tmp}/c.json", "--format", "csv"],
+     ["--out {tmp}/c.json: its extension says json, but --format is csv"]),
+    (["export", "--out", "{tmp}/bag.csv", "--format", "rosbag2"], ["its extension says csv, but --format is rosbag2"]),
+])
+def test_what_does_not_apply_is_refused(capsys, tmp_path, argv, words):
+    """Bug caught: an option (or the file's task.hit_time) that cannot change the result accepted
+    and dropped without a word: a policy with a fixed hit time, --starts for planners without
+    starts, the rate-only settings in poses (58 poses either way), sim.* under the ideal truth
+    (identical rows), CSV written into a .json file, a closed loop run on a file whose hit time it
+    cannot honour. Each is refused before any work, in one line naming the option and value."""
+    argv = [str(a).replace("{tmp}", str(tmp_path)) for a in argv]
+    code, out, err = run_cli(capsys, *argv)
+    refused(code, out, err, *(w.replace("{tmp}", str(tmp_path)) for w in words))
+    assert not (tmp_path / "c.json").exists() and not (tmp_path / "bag.csv").exists()
+
+
+@pytest.mark.parametrize("argv", [
+    ["solve", "--plot", "{tmp}/x.gif", "--animate", "{tmp}/x.gif"],
+    ["solve", "--plot", "{tmp}/x.gif", "--animate", "{tmp}/./x.gif"],
+    ["solve", "--plot", "{tmp}/x.gif", "--animate", "{tmp}/link.gif"],
+    ["simulate", "--throws", "1", "--plot", "{tmp}/x.gif", "--animate", "{tmp}/x.gif"],
+    ["sweep", "--param", "task.restitution=0.5", "--throws", "1", "--csv", "{tmp}/x.png", "--plot", "{tmp}/x.png"],
+    ["compare", "--random", "1", "--planners", "discretised", "--csv", "{tmp}/x.png", "--plot", "{tmp}/x.png"],
+    ["export", "--format", "csv", "--out", "{tmp}/x.png", "--plot", "{tmp}/x.png"],
+])
+def test_one_file_given_to_two_outputs_is_refused(capsys, tmp_path, argv):
+    """Bug caught: --plot X --animate X (or --csv/--out and --plot on one file) writing the second
+    output over the first, also when the two names differ (./x, a symlink)."""
+    (tmp_path / "x.gif").write_bytes(b"old")
+    (tmp_path / "x.png").write_bytes(b"old")
+    (tmp_path / "link.gif").symlink_to(tmp_path / "x.gif")
+    code, out, err = run_cli(capsys, *(a.replace("{tmp}", str(tmp_path)) for a in argv))
+    refused(code, out, err, "is the file of", "give each output its own file")
+    assert (tmp_path / "x.gif").read_bytes() == b"old" and (tmp_path / "x.png").read_bytes() == b"old"
+
+
+# --- what applies changes the result ------------------------------------------------------------
+
+def test_ignore_hit_time_scans_and_the_policy_then_applies(capsys):
+    """The file's hit time 0.45 s honoured by default; --ignore-hit-time scans instead (the earliest
+    feasible hit, 0.435 s in the file's comment and the README's speed table), and --policy
+    min-energy then changes the plan (0.490 s there). Bug caught: --ignore-hit-time accepted but
+    the file's hit time kept, or the policy still ignored once a scan runs."""
+    t = {}
+    for name, extra in (("file", []), ("earliest", ["--ignore-hit-time"]),
+                        ("min-energy", ["--ignore-hit-time", "--policy", "min-energy"])):
+        code, out, err = run_cli(capsys, "solve", PINGPONG, "--json", *extra)
+        assert code == 0, err
+        d = json.loads(out)
+        t[name] = (d["t_hit"], d["energy"])
+    assert t["file"][0] == 0.45
+    assert t["earliest"][0] == pytest.approx(0.435, abs=1e-9)
+    # a min-energy scan is at a later time and never above the earliest plan's energy (it scans a superset)
+    assert t["min-energy"][0] > t["earliest"][0] and t["min-energy"][1] < t["earliest"][1]
+
+
+def test_friction_applies_to_poses(capsys):
+    """--friction is not refused by poses because it changes them: at t = 0.3 s of the default
+    problem mu = 1 admits poses whose frictionless impact cannot reach the target (46 poses
+    without friction, 145 with, measured). Bug caught: poses refusing --friction, or ignoring it."""
+    n = {}
+    for mu in (0.0, 1.0):
+        code, out, err = run_cli(capsys, "poses", "--time", "0.3", "--friction", mu, "--json")
+        assert code == 0, err
+        n[mu] = len(json.loads(out)["poses"])
+    assert n[0.0] < n[1.0]
+
+
+def test_export_takes_the_format_given_over_an_extension_that_names_none(capsys, tmp_path):
+    """--format csv with --out c.txt (an extension that is no format's) writes CSV there; without
+    --format the extension says the format. Bug caught: the contradiction check refusing every
+    extension but the format's own, or the inference broken by it."""
+    code, _, err = run_cli(capsys, "export", "--format", "csv", "--out", tmp_path / "c.txt")
+    assert code == 0, err
+    rows = [line for line in (tmp_path / "c.txt").read_text().splitlines() if not line.startswith("#")]
+    assert rows[0].startswith("t,q1,")
+    code, _, err = run_cli(capsys, "export", "--out", tmp_path / "c.json")
+    assert code == 0, err
+    assert json.loads((tmp_path / "c.json").read_text())["meta"]["generator"] == "ruckig"
+
+
+def test_the_sweep_library_refuses_sim_keys_under_the_ideal_truth():
+    """Bug caught: bat_opt.analysis.sweep.run under truth "ideal" sweeping a [sim] key the ideal
+    truth never reads (every row the same), when called without the CLI."""
+    from bat_opt.analysis import sweep
+    from bat_opt.sim.closed_loop import LoopSettings
+
+    with pytest.raises(sweep.SweepError, match=r"--param sim\.drag_spread: does not apply under --truth ideal"):
+        sweep.run(problem_data(None), [sweep.parse_param("sim.drag_spread=0,0.2")], 1, 0, LoopSettings())

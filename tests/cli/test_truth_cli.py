@@ -51,8 +51,8 @@ def test_realistic_json_reports_the_truth_and_a_source_per_throw(run):
     throw and mode with its category and miss source, and the ideal truth's JSON has none of
     these keys (it is unchanged). Bug caught: per-throw records missing a mode, a miss without a
     source, the ideal JSON growing keys."""
-    code, out, err = run("simulate", EXAMPLES / "fig8a_pingpong.toml", "--truth", "realistic", "--throws", "2",
-                         "--seed", "5", "--json")
+    code, out, err = run("simulate", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--truth", "realistic",
+                         "--throws", "2", "--seed", "5", "--json")
     assert code == 0, err
     d = json.loads(out)
     assert d["truth"]["truth"] == "realistic" and d["truth"]["sim"]["drag_spread"] == 0.2
@@ -64,5 +64,6 @@ def test_realistic_json_reports_the_truth_and_a_source_per_throw(run):
             assert (r["miss_source"] == "") == (r["category"] == "success")
             if r["category"] not in ("success", "no plan"):
                 assert r["miss_source"] in r["attribution_target_error_m"]
-    code, out, _ = run("simulate", EXAMPLES / "fig8a_pingpong.toml", "--throws", "1", "--mode", "plan-once", "--json")
+    code, out, _ = run("simulate", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--throws", "1", "--mode",
+                       "plan-once", "--json")
     assert code == 0 and set(json.loads(out)) == {"problem", "seed", "summaries", "paper_table_ii"}
