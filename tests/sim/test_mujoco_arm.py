@@ -23,6 +23,7 @@ import pytest
 
 from bat_opt.model import arm as A
 from bat_opt.model.arm import Arm
+from bat_opt.model.constants import CONTACT_TOL
 from bat_opt.model.shapes import SHAPES
 from bat_opt.planners import get_planner
 from bat_opt.problem import default_problem, load_problem
@@ -32,6 +33,13 @@ from bat_opt.trajectory.commands import build_commands
 from conftest import ARM, EXAMPLES, ROOT
 
 G = 9.81
+#: libbarrett's joint-position PID for a 4-DOF WAM (config/wam4.conf), joints 2 and 4, as written
+#: there (kp [N m/rad], kd [N m s/rad], control_signal_limit [N m]): the references use these,
+#: not the module's constants, so a gain mistyped in the module is a difference
+WRITTEN = dict(kp=(2500.0, 500.0), kd=(20.0, 2.5), pd_limit=(20.0, 15.0))
+#: the drives' viscous friction at the joints from Barrett's motor data: 7.549e-5 N m/rpm at the
+#: rotor times the gear ratio squared (28.25 on joint 2, driven by two motors; 18 on joint 4)
+DATASHEET_DAMPING = (2 * 7.549e-5 * 60 / (2 * math.pi) * 28.25 ** 2, 7.549e-5 * 60 / (2 * math.pi) * 18.0 ** 2)
 
 
 def _poses(n, seed):
@@ -170,28 +178,161 @@ def _hit(P, C, settings):
                        gravity=P.model.gravity)
 
 
+# --- an independent integration of the controller's law ------------------------------------------
+
+def _reference(arm, C, until, settings, g=G, sub=8):
+    """The arm under the controller's documented law, integrated without MuJoCo: bat_opt's rigid
+    model (arm.mass_matrix plus the armature on the diagonal; arm.inverse_dynamics for Coriolis and
+    gravity; viscous damping -D theta_dot) by classical RK4 at ``sub`` steps per control cycle
+    (1/8 of MuJoCo's 0.5 ms at 500 Hz), with the torque held over each cycle: at tick k (time
+    t0 + k T) the setpoint row j = k - latency (clipped to the stream), the feed-forward the
+    inverse dynamics of row j with the acceleration (dq[j+1] - dq[j]) / T (ddq[j] at the hit row
+    and the last), of the plant ("plant": damping and armature included), of the rigid Table I arm
+    with its masses times feedforward_scale ("planner"), or none; PD on the error with the rate
+    measured exactly or through the first-order filter of the encoder differences; the PD part
+    clipped to pd_limit, the total to the arm's torque limits. Returns (tick times, theta and
+    theta_dot at the ticks, theta and theta_dot at ``until``)."""
+    S = settings
+    T = 1.0 / C.rate
+    q, v = np.array(C.q[0], float), np.array(C.dq[0], float)
+    Arm_, Dmp = np.asarray(S.armature, float), np.asarray(S.damping, float)
+    kp, kd = np.asarray(S.kp, float), np.asarray(S.kd, float)
+    lim = np.asarray(S.torque_limit or arm.torque, float)
+    scaled = replace(arm, m1=arm.m1 * S.feedforward_scale, m2=arm.m2 * S.feedforward_scale,
+                     mb=arm.mb * S.feedforward_scale, sigma1=arm.sigma1 * S.feedforward_scale,
+                     sigma2=arm.sigma2 * S.feedforward_scale, sigmab=arm.sigmab * S.feedforward_scale)
+
+    def mass(a, q2, extra):
+        m11, m12, m22 = A.mass_matrix(a, q2)
+        return np.array([[m11 + extra[0], m12], [m12, m22 + extra[1]]])
+
+    def acc(q, v, tau):
+        h = np.array(A.inverse_dynamics(arm, q[0], q[1], v[0], v[1], 0.0, 0.0, g)) + Dmp * v
+        return np.linalg.solve(mass(arm, q[1], Arm_), tau - h)
+
+    n, ticks, qs, vs = len(C.q), [], [], []
+    v_filt, q_prev, k, t = v.copy(), q.copy(), 0, float(C.t0)
+    while t < until - 1e-12:
+        if S.velocity_filter is None:
+            v_meas = v
+        else:
+            raw = (q - q_prev) / T if k > 0 else v_filt
+            v_filt = v_filt + (1.0 - math.exp(-S.velocity_filter * T)) * (raw - v_filt)
+            v_meas = v_filt
+        q_prev = q.copy()
+        j = min(max(k - S.latency_cycles, 0), n - 1)
+        a = C.ddq[j] if j in (C.hit_index, n - 1) else (C.dq[j + 1] - C.dq[j]) * C.rate
+        ff = np.zeros(2)
+        if S.feedforward == "plant":
+            ff = np.array(A.inverse_dynamics(arm, *C.q[j], *C.dq[j], *a, g)) + Arm_ * a + Dmp * C.dq[j]
+        elif S.feedforward == "planner":
+            ff = np.array(A.inverse_dynamics(scaled, *C.q[j], *C.dq[j], *a, g))
+        pd = kp * (C.q[j] - q) + kd * (C.dq[j] - v_meas)
+        if S.pd_limit is not None:
+            pd = np.clip(pd, -np.asarray(S.pd_limit), S.pd_limit)
+        tau = np.clip(ff + pd, -lim, lim)
+        ticks.append(t), qs.append(q.copy()), vs.append(v.copy())
+        step = min(T, until - t)
+        h = step / sub
+        for _ in range(sub):
+            k1q, k1v = v, acc(q, v, tau)
+            k2q, k2v = v + h / 2 * k1v, acc(q + h / 2 * k1q, v + h / 2 * k1v, tau)
+            k3q, k3v = v + h / 2 * k2v, acc(q + h / 2 * k2q, v + h / 2 * k2v, tau)
+            k4q, k4v = v + h * k3v, acc(q + h * k3q, v + h * k3v, tau)
+            q = q + h / 6 * (k1q + 2 * k2q + 2 * k3q + k4q)
+            v = v + h / 6 * (k1v + 2 * k2v + 2 * k3v + k4v)
+        k += 1
+        t = float(C.t0) + k * T if step == T else until
+    return np.array(ticks), np.array(qs), np.array(vs), q, v
+
+
+def _zoh_bounds(arm, C, settings, g=G):
+    """What the exact feed-forward held over a control cycle leaves, from the stream alone.
+
+    Over cycle j the torque is the inverse dynamics at row j; by the cycle's end the pose and
+    the rates have moved to row j + 1 at the same mean acceleration, so the torque the arm needs
+    differs by dtau_j = ID(q[j+1], dq[j+1], a_j) - ID(q[j], dq[j], a_j), growing linearly over
+    the cycle: a rate deficit (T / 2) M^-1 dtau_j per cycle and, held off by the PD, a position
+    error dtau_j / (2 kp) (the ramp's mean against the stiffness). The PD loop of a joint
+    (inertia M_ii, kp, kd) passes a disturbance with at most its resonance gain
+    1 / (2 zeta sqrt(1 - zeta^2)), zeta = kd / (2 sqrt(kp M_ii)) (the WAM's gains: zeta 0.1-0.2,
+    gain 3-5). Returns (rate bound [rad/s], angle bound [rad]) as norms over both joints."""
+    S = settings
+    kp, kd = np.asarray(S.kp, float), np.asarray(S.kd, float)
+    dv = dq = 0.0
+    gain = 1.0
+    for j in range(C.hit_index):
+        a = (C.dq[j + 1] - C.dq[j]) * C.rate
+        m11, m12, m22 = A.mass_matrix(arm, C.q[j][1])
+        Mm = np.array([[m11, m12], [m12, m22]]) + np.diag(S.armature)
+        dtau = np.subtract(A.inverse_dynamics(arm, *C.q[j + 1], *C.dq[j + 1], *a, g),
+                           A.inverse_dynamics(arm, *C.q[j], *C.dq[j], *a, g))
+        dv = max(dv, float(np.linalg.norm(np.linalg.solve(Mm, dtau))) / (2.0 * C.rate))
+        dq = max(dq, float(np.linalg.norm(dtau / (2.0 * kp))))
+        zeta = kd / (2.0 * np.sqrt(kp * np.diag(Mm)))
+        gain = max(gain, float(np.max(1.0 / (2.0 * zeta * np.sqrt(1.0 - zeta ** 2)))))
+    return gain * dv, gain * dq
+
+
 @pytest.mark.parametrize("name", ["default", "fig7_polygon", "capsule"])
 @pytest.mark.parametrize("armature", [(0.0, 0.0), M.WAM_ARMATURE])
 def test_exact_tracking_reaches_the_planned_hit(name, armature):
     """Issue 12: with zero damping, zero latency and exact feed-forward the arm tracked in MuJoCo
-    first touches the object (its true outline on its flight) in the planned hit state within
-    1e-3 rad and 1e-2 rad/s, at the planned time (0.1 ms) and contact point (1 mm), on the
-    discretised planner's plans for the default problem, the Fig. 7 polygon and the capsule;
-    with the WAM's armature too (the exact feed-forward knows it). Bug caught: the controller
-    reading the row of the wrong tick, a feed-forward that lags by half a cycle, torques held
-    over the wrong interval, a contact test that fires on the bounding circle or misses a
-    vertex contact, physics stepped at the control rate."""
+    first touches the object (its true outline on its flight) in the planned hit state, up to
+    what the physics leaves, on the discretised planner's plans for the default problem, the
+    Fig. 7 polygon and the capsule, with and without the WAM's armature.
+
+    (1) MuJoCo is the controller's law integrated without MuJoCo (:func:`_reference`), at every
+    tick and at the hit instant, to 1e-10 rad and 1e-8 rad/s: both integrate the same ODE with
+    the same held torques, RK4 at 0.5 ms against 1/8 of it (MuJoCo at 2 against 4 kHz differs by
+    2e-14 rad and 2e-12 rad/s: the agreement is round-off; measured 4e-14 rad, 4e-12 rad/s).
+    (2) What is left against the plan is the held feed-forward's (:func:`_zoh_bounds`): the
+    rates within the resonance gain times the per-cycle deficit (T / 2) |M^-1 dtau| (bounds
+    5.3e-4 .. 1.1e-3 rad/s; measured <= 2.7e-4), plus the command's acceleration times the
+    contact's time shift (0 here: the swing coasts at the hit); the angles, on the plan's coast to
+    the actual contact time, within the gain times dtau / (2 kp) (bounds 6.5e-5 .. 9.4e-5 rad;
+    measured <= 2.5e-5). (3) The contact comes early or late by the bat's displacement
+    sqrt(|p|^2 + a^2) |dtheta| (and the planner's CONTACT_TOL) over the relative normal speed
+    (bounds 1.0e-5 .. 1.8e-5 s; measured <= 3.4e-6 s), and the contact point moves with the
+    object over that time and slides along the outline by its radius of curvature (at most 2
+    bounding radii for these shapes: the ellipse's a^2 / b is 1.5) times the bat's turn (bounds
+    5.3e-5 .. 9.0e-5 m; measured <= 1.5e-5 m); the bounds carry the written gains, not the module's.
+    the bat's turn. Bug caught: the controller reading the row of the wrong tick, a feed-forward
+    half a cycle late (9e-3 rad/s at the hit), torques held over the wrong interval, a gain or a
+    torque limit other than the written ones, a contact test that fires on the bounding circle or
+    misses a vertex contact, physics stepped at the control rate."""
     if name == "default":
         P, plan, C = _default()
     else:
         P = load_problem(EXAMPLES / f"{name}.toml")
         plan, C = _plan(P)
-    hit = _hit(P, C, M.Settings.ideal(armature=armature))
+    S = M.Settings.ideal(armature=armature)
+    hit = _hit(P, C, S)
     assert hit.touched
-    assert abs(hit.t_hit - plan.t_hit) < 1e-4
-    np.testing.assert_allclose(hit.theta, plan.theta, rtol=0, atol=1e-3)
-    np.testing.assert_allclose(hit.theta_dot, plan.theta_dot, rtol=0, atol=1e-2)
-    np.testing.assert_allclose(hit.contact.point, plan.contact_point, rtol=0, atol=1e-3)
+    g = P.model.gravity
+    ticks, qs, vs, q_ref, v_ref = _reference(P.arm, C, hit.t_hit, replace(S, **WRITTEN), g)
+    tr = hit.tracking
+    np.testing.assert_allclose(tr.t, ticks, rtol=0, atol=1e-12)
+    np.testing.assert_allclose(tr.theta, qs, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(tr.theta_dot, vs, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(hit.theta, q_ref, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(hit.theta_dot, v_ref, rtol=0, atol=1e-8)
+
+    bound_v, bound_q = _zoh_bounds(P.arm, C, replace(S, **WRITTEN), g)
+    p = np.asarray(plan.contact_point)
+    a = math.hypot(*(p - P.arm.l1 * np.array([math.cos(plan.theta[0]), math.sin(plan.theta[0])])))
+    n = np.asarray(plan.contact_normal)
+    v_o = np.asarray(P.flight.at(plan.t_hit)[2:4], dtype=float)
+    v_rel = abs(plan.v_bn - float(n @ v_o))
+    bound_t = (math.hypot(np.linalg.norm(p), a) * bound_q + CONTACT_TOL) / v_rel
+    dt = hit.t_hit - plan.t_hit
+    assert abs(dt) <= bound_t, (dt, bound_t)
+    coast = np.asarray(plan.theta) + np.asarray(plan.theta_dot) * dt
+    assert np.linalg.norm(np.subtract(hit.theta, coast)) <= bound_q
+    ddq = np.asarray(C.ddq[C.hit_index])
+    assert np.linalg.norm(np.subtract(hit.theta_dot, plan.theta_dot)) <= bound_v + np.linalg.norm(ddq) * abs(dt)
+    slide = 2.0 * P.object.shape.bounding_radius * math.sqrt(2.0) * bound_q
+    assert np.linalg.norm(np.subtract(hit.contact.point, p)) <= np.linalg.norm(v_o) * bound_t + slide
     assert P.arm.l2 < hit.contact.a <= P.arm.l2 + P.arm.lb
     assert abs(hit.contact.distance) < 1e-9
 
@@ -218,17 +359,23 @@ def test_command_latency_delays_the_arm_by_one_cycle():
 def test_unmodelled_damping_lags_by_d_theta_dot_over_kp():
     """Viscous joint damping D the feed-forward does not know (the planner's model) is a torque
     -D theta_dot the PD must supply: quasi-statically from its error, kp e = D theta_dot, so the
-    arm lags by e = -D theta_dot / kp (kd's share vanishes as the rate settles). With the WAM's
-    drive damping (1.15 and 0.234 N m s/rad) this is 0.37 and 1.2 mrad at the planned hit; the
-    measured lag is within 10 % (the rate is still changing at the hit), and with the damping
-    known to the feed-forward ("plant") it is gone (below 5 % of it). Bug caught: damping with
-    the wrong sign (the arm ahead), not applied, or applied twice."""
+    arm lags by e = -D theta_dot / kp (kd's share vanishes as the rate settles). The reference is
+    the datasheet's damping (1.15 and 0.234 N m s/rad) and libbarrett's written gains, not the
+    module's constants: MuJoCo's lag equals the independent integration of the controller's law
+    (:func:`_reference`, 1e-10 rad as in the exact test), and that lag is the quasi-static one
+    within 10 % (0.37 and 1.2 mrad at the planned hit; the rate is still changing there). With
+    the damping known to the feed-forward ("plant") it is gone (below 5 % of it). Bug caught:
+    damping with the wrong sign (the arm ahead), not applied, or applied twice; a module gain or
+    damping other than the written one (the module's lag predicted from its own gains would
+    follow the typo)."""
     P, plan, C = _default()
     kw = dict(until=plan.t_hit, theta2_range=P.theta2_limits, gravity=P.model.gravity)
-    predicted = -np.asarray(M.WAM_DAMPING) * np.asarray(plan.theta_dot) / np.asarray(M.WAM_KP)
-    tr = M.track(P.arm, C, M.Settings.ideal(damping=M.WAM_DAMPING, feedforward="planner"), **kw)
-    err = np.subtract(tr.final.theta, plan.theta)
-    np.testing.assert_allclose(err, predicted, rtol=0.10)
+    S = M.Settings.ideal(damping=M.WAM_DAMPING, feedforward="planner")
+    tr = M.track(P.arm, C, S, **kw)
+    _, _, _, q_ref, _ = _reference(P.arm, C, plan.t_hit, replace(S, damping=DATASHEET_DAMPING, **WRITTEN), P.model.gravity)
+    np.testing.assert_allclose(tr.final.theta, q_ref, rtol=0, atol=1e-10)
+    predicted = -np.asarray(DATASHEET_DAMPING) * np.asarray(plan.theta_dot) / np.asarray(WRITTEN["kp"])
+    np.testing.assert_allclose(np.subtract(q_ref, plan.theta), predicted, rtol=0.10)
     tr = M.track(P.arm, C, M.Settings.ideal(damping=M.WAM_DAMPING, feedforward="plant"), **kw)
     assert np.all(np.abs(np.subtract(tr.final.theta, plan.theta)) < 0.05 * np.abs(predicted))
 
@@ -266,6 +413,15 @@ def test_realistic_truth_misses_the_plan_measurably_but_hits():
     P, plan, C = _default()
     hit = _hit(P, C, M.Settings.realistic())
     assert hit.touched and P.arm.l2 < hit.contact.a <= P.arm.l2 + P.arm.lb
+    # the realistic arm is the controller's law with every realistic setting, integrated without
+    # MuJoCo from the written values (latency 1 cycle, the encoders' 180 rad/s filter, the
+    # datasheet's damping, the armature, the planner's feed-forward): the same to round-off
+    ref = replace(M.Settings(), damping=DATASHEET_DAMPING, velocity_filter=180.0, latency_cycles=1,
+                  feedforward="planner", **WRITTEN)
+    _, qs, vs, q_ref, v_ref = _reference(P.arm, C, hit.t_hit, ref, P.model.gravity)
+    np.testing.assert_allclose(hit.tracking.theta, qs, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(hit.theta, q_ref, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(hit.theta_dot, v_ref, rtol=0, atol=1e-8)
     err = np.abs(np.subtract(hit.theta, plan.theta))
     assert err.max() > 1e-3
     assert err.max() < 0.05 and np.max(np.abs(np.subtract(hit.theta_dot, plan.theta_dot))) < 0.1
