@@ -55,6 +55,9 @@ def run(args) -> int:
     for name in takes_starts:  # the options are the planners' to validate
         make_options(get_planner(name), starts=args.starts or "branches")
     check_solver(args, planners)
+    if args.seed and not args.random:   # (0 is also the default: a given --seed 0 cannot be told apart)
+        raise UsageError(f"--seed {args.seed}: applies to --random only (it draws the random throws; the problem "
+                         f"files are not random)")
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
     check_workers(args)

@@ -136,20 +136,24 @@ PINGPONG = EXAMPLES / "fig8a_pingpong.toml"   # sets task.hit_time = 0.45
      ["--policy min-energy: does not apply", "task.hit_time = 0.45", "--ignore-hit-time"]),
     (["solve", PINGPONG, "--planner", "nlp", "--policy", "min-energy"], ["--policy min-energy: does not apply"]),
     (["solve", "--ignore-hit-time"], ["--ignore-hit-time: does not apply", "sets no [task] hit_time"]),
-    (["solve", PINGPONG, "--ignore-hit-time", "--hit-time", "0.4"], ["--ignore-hit-time: does not apply with --hit-time 0.4"]),
+    (["solve", PINGPONG, "--ignore-hit-time", "--hit-time", "0.4"],
+     ["--ignore-hit-time: does not apply with --hit-time 0.4"]),
     (["solve", PINGPONG, "--planner", "nlp-free-time"],
      ["task.hit_time = 0.45", "does not apply to --planner nlp-free-time", "--ignore-hit-time"]),
     (["export", PINGPONG, "--planner", "nlp-free-time"], ["task.hit_time = 0.45", "does not apply"]),
     (["compare", "--random", "2", "--planners", "discretised", "--starts", "all"],
      ["--starts all: does not apply to --planners discretised"]),
+    (["compare", PINGPONG, "--planners", "discretised", "--seed", "3"], ["--seed 3: applies to --random only"]),
     (["poses", "--time", "0.39", "--brake"], ["--brake: does not apply to poses"]),
-    (["poses", "--time", "0.39", "--swing-model", "jerk-limited"], ["--swing-model jerk-limited: does not apply to poses"]),
+    (["poses", "--time", "0.39", "--swing-model", "jerk-limited"],
+     ["--swing-model jerk-limited: does not apply to poses"]),
     (["poses", "--time", "0.39", "--impact", "paper"], ["--impact paper: does not apply to poses"]),
     (["poses", "--time", "0.39", "--energy", "paper"], ["--energy paper: does not apply to poses"]),
     (["sweep", "--param", "sim.drag_spread=0,0.2", "--throws", "2"],
      ["--param sim.drag_spread: does not apply under --truth ideal", "give --truth realistic"]),
     (["sweep", PINGPONG, "--param", "task.restitution=0.5,0.8", "--throws", "2"],
-     ["task.hit_time = 0.45", "does not apply to sweep: the closed loop chooses the hit time itself", "--ignore-hit-time"]),
+     ["task.hit_time = 0.45", "does not apply to sweep: the closed loop chooses the hit time itself",
+      "--ignore-hit-time"]),
     (["sweep", "--param", "task.restitution=0.5,0.8", "--throws", "2", "--ignore-hit-time"],
      ["--ignore-hit-time: does not apply"]),
     (["simulate", PINGPONG, "--throws", "2"],
@@ -165,7 +169,8 @@ def test_what_does_not_apply_is_refused(capsys, tmp_path, argv, words):
     and dropped without a word: a policy with a fixed hit time, --starts for planners without
     starts, the rate-only settings in poses (58 poses either way), sim.* under the ideal truth
     (identical rows), CSV written into a .json file, a closed loop run on a file whose hit time it
-    cannot honour. Each is refused before any work, in one line naming the option and value."""
+    cannot honour, a seed with no random throws to draw. Each is refused before any work, in one
+    line naming the option and value."""
     argv = [str(a).replace("{tmp}", str(tmp_path)) for a in argv]
     code, out, err = run_cli(capsys, *argv)
     refused(code, out, err, *(w.replace("{tmp}", str(tmp_path)) for w in words))
