@@ -165,3 +165,68 @@ def test_bat_truth_with_drag_flies_the_ball_with_drag():
                         P.model.gravity)[0]
     assert s[0] == pytest.approx(P.task.target[0], abs=1e-9)
     assert s[1] == pytest.approx(dragged.line_height, abs=1e-9)
+
+
+def _hand_hit(P, state, theta, theta_dot):
+    """The frictionless rigid impact and the drag-free flight after it, by hand: (V+, omega+,
+    closest approach to the target [m]).
+
+    Contact: the bat line through J2 = l1 (cos theta1, sin theta1) along u = (cos, sin)(theta1 +
+    theta2), its normal n towards the object's centre, the object's boundary point extreme along
+    -n (its support point). The bat's velocity there is J theta_dot with J's columns the point's
+    velocity under a unit rate of each joint, perp(p - J1) and perp(p - J2) (a rotation about
+    the joint). The arm's mass matrix from its bodies: link 1's sigma_1 about J1; link 2 and the
+    bat one body about J2 (mass m2 + mb, first moment m2 d2 + mb db, inertia sigma2 + sigmab), so
+    M11 = sigma1 + m_2b l1^2 + 2 h l1 cos theta2 + s_2b, M12 = s_2b + h l1 cos theta2, M22 = s_2b.
+    The impulse P n makes the normal contact velocity -e times what it was: P = -(1 + e) v_n /
+    (1/m + (r x n)^2 / sigma_o + n^T J M^-1 J^T n). The flight after it is the parabola; its
+    closest approach to d solves the cubic d/dt |p(t) - d|^2 = 0."""
+    x, y, Vx, Vy, phi, w = (float(v) for v in state)
+    arm, m, sig = P.arm, P.object.mass, P.object.inertia
+    th1, th2 = theta
+    perp = lambda v: np.array([-v[1], v[0]])
+    J2 = arm.l1 * np.array([math.cos(th1), math.sin(th1)])
+    u = np.array([math.cos(th1 + th2), math.sin(th1 + th2)])
+    n = perp(u) * np.sign(perp(u) @ (np.array([x, y]) - J2))
+    r = np.array([float(v) for v in P.object.shape.support(phi, *n)])
+    p = np.array([x, y]) + r
+    J = np.column_stack([perp(p), perp(p - J2)])
+    h, m2b, s2b = arm.m2 * arm.d2 + arm.mb * arm.db, arm.m2 + arm.mb, arm.sigma2 + arm.sigmab
+    c = math.cos(th2)
+    Mm = np.array([[arm.sigma1 + m2b * arm.l1 ** 2 + 2 * h * arm.l1 * c + s2b, s2b + h * arm.l1 * c],
+                   [s2b + h * arm.l1 * c, s2b]])
+    v_n = n @ (np.array([Vx, Vy]) + w * perp(r) - J @ np.asarray(theta_dot))
+    rxn = r[0] * n[1] - r[1] * n[0]
+    Pn = -(1.0 + P.task.restitution) * v_n / (1.0 / m + rxn ** 2 / sig + n @ J @ np.linalg.solve(Mm, J.T @ n))
+    V = np.array([Vx, Vy]) + Pn * n / m
+    w2 = w + rxn * Pn / sig
+    q = np.array([x, y]) - np.asarray(P.task.target, float)
+    G = np.array([0.0, -P.model.gravity])
+    roots = np.roots([0.5 * G @ G, 1.5 * V @ G, V @ V + q @ G, q @ V])
+    ts = [0.0] + [t.real for t in roots if abs(t.imag) < 1e-9 and t.real > 0]
+    err = min(float(np.linalg.norm(q + V * t + 0.5 * G * t * t)) for t in ts)
+    return V, w2, err
+
+
+@pytest.mark.parametrize("name", ["default", "fig8b_hexagon", "fig7_polygon"])
+def test_bat_truth_is_the_impact_worked_by_hand(name):
+    """bat_truth at the plan's hit, and with the joint rates off by (0.05, -0.08) rad/s (the same
+    contact, another impulse), against :func:`_hand_hit`: the object's velocity and spin after the
+    impact to 1e-12 relative (the same equations, other arithmetic), the closest approach to the
+    target to 1e-9 m (bat_truth's is a bracketed minimisation). The ellipse, the hexagon and the
+    Fig. 7 polygon: contact offsets off the normal, so the spin term matters. Bug caught: an
+    impact or a contact Jacobian wrong in the code both bat_truth and resimulate call (a
+    comparison of the two cannot see it): a J1 lever dropped from the Jacobian, the object's
+    inertia term or the restitution's 1 + e wrong, the normal's side flipped."""
+    P = bat_opt.default_problem() if name == "default" else load_problem(EXAMPLES / f"{name}.toml")
+    plan = discretised.plan(P)
+    assert plan.ok and P.model.impact == "rigid" and P.task.friction == 0.0
+    state = P.flight.at(plan.t_hit)
+    for rates in (plan.theta_dot, (plan.theta_dot[0] + 0.05, plan.theta_dot[1] - 0.08)):
+        out = bat_truth(P, state, plan.theta, rates)
+        assert out.touched and out.contact_time == 0.0
+        V, w2, err = _hand_hit(P, state, plan.theta, rates)
+        np.testing.assert_allclose(out.state_after[2:4], V, rtol=1e-12, atol=0)
+        assert out.state_after[5] == pytest.approx(w2, rel=1e-12)
+        assert out.target_error == pytest.approx(err, abs=1e-9)
+    assert err > 1e-3          # the rate error moved the object off the target: the check is not vacuous
