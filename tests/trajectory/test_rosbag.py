@@ -237,3 +237,41 @@ def test_the_rosbag2_extension_names_the_format(capsys, tmp_path):
     assert code == 0, err
     assert (out / "metadata.yaml").is_file() and (out / "swing.rosbag2.mcap").is_file()
     assert "/joint_command" in stdout and sorted(p.name for p in tmp_path.iterdir()) == ["swing.rosbag2"]
+
+
+# --- a stream longer than a second: the stamps' seconds field ------------------------------------
+
+@pytest.mark.parametrize("rate", [500, 300])
+def test_stamps_past_a_second_split_into_seconds_and_nanoseconds(tmp_path, rate):
+    """The default plan with a 1.2 s rest after the follow-through (1.8 s of commands), at 500 and
+    300 Hz, written by write_bag and read with AnyReader: row k's time is k / rate, so its stamp
+    is EPOCH_NS + round(k 1e9 / rate) ns, computed here in integers (2 k 1e9 + rate) // (2 rate);
+    the header's (sec, nanosec) is that divided by 1e9 with remainder, the log time the stamp,
+    and the trajectory point's time_from_start the same split without the epoch. The CLI's
+    exports above are all shorter than a second, so their seconds fields never move. Bug caught:
+    seconds scaled by 1e6 instead of 1e9, nanoseconds not reduced below 1e9 (a carry into the
+    seconds lost), the epoch added to time_from_start, a float-seconds stamp that loses
+    nanoseconds past 1 s."""
+    from bat_opt.planners import discretised
+    from bat_opt.problem import default_problem
+    from bat_opt.trajectory.commands import build_commands
+
+    P = default_problem()
+    plan = discretised.plan(P)
+    cmd = build_commands(P, plan, rate=float(rate), tail=1.2)
+    assert cmd.made and cmd.t[-1] > 1.5
+    rosbag.write_bag(tmp_path / "bag", P, plan, cmd)
+    with AnyReader([tmp_path / "bag"]) as reader:
+        got = {}
+        for conn, logtime, raw in reader.messages():
+            got.setdefault(conn.topic, []).append((logtime, reader.deserialize(raw, conn.msgtype)))
+    js, ((_, traj),) = got["/joint_command"], got["/joint_trajectory"]
+    assert len(js) == len(traj.points) == len(cmd.t)
+    for k, ((logtime, m), p) in enumerate(zip(js, traj.points)):
+        ns = (2 * k * NS + rate) // (2 * rate)
+        stamp = rosbag.EPOCH_NS + ns
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (stamp // NS, stamp % NS), k
+        assert logtime == stamp
+        assert (p.time_from_start.sec, p.time_from_start.nanosec) == (ns // NS, ns % NS), k
+    assert {m.header.stamp.sec for _, m in js} == {1, 2}
+    assert {p.time_from_start.sec for p in traj.points} == {0, 1}
