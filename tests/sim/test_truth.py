@@ -174,16 +174,35 @@ def test_calibration_alone_rotates_and_shifts_every_frame(ball):
     T, tt, fl, frames, times = _frames(ball, spec, 7, camera=cam)
     T_b, _, _, _, _ = _frames(ball, spec, 7, camera=cam, throw_seed=12)
     assert (T.calibration_offset, T.calibration_rotation) == (T_b.calibration_offset, T_b.calibration_rotation)
-    assert T.calibration_rotation != 0.0 and tt.drag_factor == 1.0
+    assert tt.drag_factor == 1.0
+    # the draw as docs/truth.md defines it, not as the object under test reports it: three
+    # standard normals of the run's calibration stream (seed, 1), times the spec's sigmas
+    z = np.random.default_rng([7, 1]).standard_normal(3)
+    bx, by, d = 0.002 * z[0], 0.002 * z[1], 0.002 * z[2]
+    assert abs(d) > 1e-4 and T.calibration_offset == (bx, by) and T.calibration_rotation == d
     x, y, _, _, a, _ = fl.at(times)
-    d = T.calibration_rotation
-    bx, by = T.calibration_offset
     assert np.allclose(frames[:, 1], math.cos(d) * x - math.sin(d) * y + bx, atol=1e-12)
     assert np.allclose(frames[:, 2], math.sin(d) * x + math.cos(d) * y + by, atol=1e-12)
     assert np.allclose(frames[:, 3], a + d, atol=1e-12)
     # the same draw whatever the other sources are
     T_c = realistic(replace(spec, drag_spread=0.5, magnus=3.0, frame_jitter=1e-3), 7)
     assert (T_c.calibration_offset, T_c.calibration_rotation) == (T.calibration_offset, T.calibration_rotation)
+
+
+def test_calibration_errors_have_the_spec_s_sigmas_across_runs():
+    """2000 runs' calibration draws (seeds 0..1999): each component has mean 0 (within 4
+    standard errors) and the spec's sigma (the sample sigma within 4 / sqrt(2 N) = 6 %), the three
+    uncorrelated (|r| < 4 / sqrt(N)), and the offsets scale with calibration_offset, the rotation
+    with calibration_rotation. Bug caught: the sigmas swapped between offset and rotation, a
+    variance used as a sigma, one normal shared by x and y (perfectly correlated offsets)."""
+    N = 2000
+    spec = replace(OFF, calibration_offset=0.003, calibration_rotation=0.001)
+    draws = np.array([(*T.calibration_offset, T.calibration_rotation) for T in (realistic(spec, k) for k in range(N))])
+    sig = np.array([0.003, 0.003, 0.001])
+    assert np.all(np.abs(draws.mean(axis=0)) < 4 * sig / math.sqrt(N))
+    assert np.all(np.abs(draws.std(axis=0) / sig - 1) < 4 / math.sqrt(2 * N))
+    r = np.corrcoef(draws.T)
+    assert np.all(np.abs(r[np.triu_indices(3, 1)]) < 4 / math.sqrt(N))
 
 
 def test_frame_jitter_alone_moves_the_exposures_by_its_sigma(ball):
