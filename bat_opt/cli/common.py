@@ -214,20 +214,30 @@ def check_parent(flag: str, p: Path) -> Path:
     return p
 
 
-def check_distinct_outputs(*outputs) -> None:
+def _same_file(a: str, b: str) -> bool:
+    """``a`` and ``b`` (real paths) are one file: the same name, or a hard link."""
+    with contextlib.suppress(OSError):
+        return a == b or os.path.samefile(a, b)
+    return a == b
+
+
+def check_distinct_outputs(*outputs, inputs=()) -> None:
     """Before any work: no file is given to two output options (``--plot X --animate X`` would
-    write one over the other). ``outputs``: (flag, path) pairs; None paths are left out. One file
-    by any name: ``x.png``, ``./x.png``, a symlink or a hard link to it."""
+    write one over the other), and no output is one of the problem files ``inputs`` (``--csv
+    p.toml`` would destroy the problem). ``outputs``: (flag, path) pairs; None paths are left
+    out. One file by any name: ``x.png``, ``./x.png``, a symlink or a hard link to it."""
+    given = [(p, os.path.realpath(p)) for p in inputs if p is not None]
     seen = []
     for flag, path in outputs:
         if path is None:
             continue
         real = os.path.realpath(path)
+        for problem, problem_real in given:
+            if _same_file(real, problem_real):
+                raise UsageError(f"{flag} {path}: is the problem file {problem}, which writing it would destroy; "
+                                 f"give another file")
         for other_flag, other, other_real in seen:
-            same = real == other_real
-            with contextlib.suppress(OSError):
-                same = same or os.path.samefile(real, other_real)
-            if same:
+            if _same_file(real, other_real):
                 raise UsageError(f"{flag} {path}: is the file of {other_flag} {other} too; give each output its "
                                  f"own file")
         seen.append((flag, path, real))

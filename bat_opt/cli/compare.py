@@ -63,7 +63,7 @@ def run(args) -> int:
     check_workers(args)
     csv_path = check_output_path("--csv", args.csv)
     check_plot_path(args.plot)
-    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot))
+    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot), inputs=args.problems)
     problems = [load_problem(p) for p in args.problems] + random_problems(args.random, args.seed)
     if not problems:
         raise UsageError("no problems: give PROBLEM.toml files or --random N")

@@ -68,7 +68,7 @@ def run(args) -> int:
     planner = get_planner(args.planner)
     problem = apply_hit_time(args, problem, planner)
     check_plot_path(args.plot)
-    check_distinct_outputs(("--out", args.out), ("--plot", args.plot))
+    check_distinct_outputs(("--out", args.out), ("--plot", args.plot), inputs=[args.problem])
     # a generator that follows only one swing model (Ruckig: the jerk-limited (29)) gets plans made
     # for it, unless the user chose the model explicitly (on the command line or in the file)
     needed = FOLLOWS.get(args.generator)

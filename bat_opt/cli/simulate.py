@@ -61,7 +61,7 @@ def run(args) -> int:
                          f"{', '.join(closed_loop_planners)} (a planner that can spread its scan over camera frames)")
     check_plot_path(args.plot)
     animation = _check_animate(args)
-    check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate))
+    check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate), inputs=[args.problem])
     problem = load_problem(args.problem) if args.problem else default_problem()
     check_loop_hit_time(args, problem.task.hit_time, NAME)
     if problem.task.hit_time is not None:   # --ignore-hit-time: the loop chooses

@@ -115,7 +115,7 @@ def run(args) -> int:
     check_solver(args, [args.planner])
     check_plot_path(args.plot)
     animation = check_animation_path(args.animate)
-    check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate))
+    check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate), inputs=[args.problem])
     plan = solve(problem, args.planner, **({"solver": args.solver} if args.solver else {}))
     if args.json:
         print(json.dumps({"problem": problem.name, **plan.to_dict()}, indent=2))

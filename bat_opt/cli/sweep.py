@@ -55,7 +55,7 @@ def run(args) -> int:
         raise UsageError(f"--planner {args.planner}: the closed loop plans with one of {', '.join(closed)}")
     csv_path = check_output_path("--csv", args.csv)
     check_plot_path(args.plot)
-    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot))
+    check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot), inputs=[args.problem])
     try:
         params = [sweep.parse_param(s) for s in args.param]
         sweep.combinations(params)

@@ -197,6 +197,22 @@ def test_one_file_given_to_two_outputs_is_refused(capsys, tmp_path, argv):
     assert (tmp_path / "x.gif").read_bytes() == b"old" and (tmp_path / "x.png").read_bytes() == b"old"
 
 
+@pytest.mark.parametrize("argv", [
+    ["sweep", "{tmp}/p.toml", "--param", "task.restitution=0.5", "--throws", "1", "--csv", "{tmp}/./p.toml"],
+    ["compare", PINGPONG, "{tmp}/p.toml", "--planners", "discretised", "--csv", "{tmp}/p.toml"],
+    ["solve", "{tmp}/p.toml", "--plot", "{tmp}/p.png"],   # p.png: a symlink to the problem file
+])
+def test_an_output_onto_the_problem_file_is_refused(capsys, tmp_path, argv):
+    """Bug caught: --csv (which takes any name) or a plot through a symlink written over the
+    problem file the command is reading: the user's problem lost."""
+    text = (EXAMPLES / "fig5_6_ellipse.toml").read_text()
+    (tmp_path / "p.toml").write_text(text)
+    (tmp_path / "p.png").symlink_to(tmp_path / "p.toml")
+    code, out, err = run_cli(capsys, *(str(a).replace("{tmp}", str(tmp_path)) for a in argv))
+    refused(code, out, err, f"is the problem file {tmp_path}/p.toml, which writing it would destroy")
+    assert (tmp_path / "p.toml").read_text() == text
+
+
 # --- what applies changes the result ------------------------------------------------------------
 
 def test_ignore_hit_time_scans_and_the_policy_then_applies(capsys):
