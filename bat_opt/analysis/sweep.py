@@ -20,7 +20,7 @@ import numpy as np
 
 from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
 from bat_opt.problem import ProblemError, problem_from_dict, toml_value
-from bat_opt.sim.closed_loop import LoopSettings, summarize, throw_task
+from bat_opt.sim.closed_loop import Z95, LoopSettings, summarize, throw_task, wilson  # noqa: F401 (Z95, wilson: re-exported)
 from bat_opt.sim.truth import with_truth
 from bat_opt.sim.world import random_hand_throws
 
@@ -28,8 +28,6 @@ from bat_opt.sim.world import random_hand_throws
 MAX_COMBINATIONS = 1000
 #: values of one parameter, at most
 MAX_VALUES = 100
-#: the normal quantile of a two-sided 95 % interval
-Z95 = 1.959963984540054
 
 
 class SweepError(ValueError):
@@ -130,18 +128,6 @@ def problem_for(data: dict, combo: dict, name: str = ""):
         return problem_from_dict(tables, name=name)
     except ProblemError as e:
         raise SweepError(f"--param {', '.join(f'{k}={toml_value(v)}' for k, v in combo.items())}: {e}") from None
-
-
-def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
-    """The Wilson score interval of a binomial proportion k / n (95 % by default); (nan, nan) for
-    n = 0."""
-    if n == 0:
-        return math.nan, math.nan
-    p = k / n
-    den = 1.0 + z * z / n
-    centre = (p + z * z / (2 * n)) / den
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
-    return max(0.0, centre - half), min(1.0, centre + half)
 
 
 def run(data: dict, params, throws: int, seed: int, settings: LoopSettings, scheduler: str = SCHEDULER_LOCAL,

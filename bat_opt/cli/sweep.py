@@ -5,7 +5,6 @@ from __future__ import annotations
 import csv
 import io
 import json
-import math
 from pathlib import Path
 
 from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_distinct_outputs,
@@ -80,12 +79,11 @@ def run(args) -> int:
     else:
         print(f"problem   {name}: {args.throws} throws per combination, seed {args.seed}, {args.mode}, "
               f"planner {args.planner}" + (f", truth {args.truth}" if args.truth != "ideal" else ""))
-        for r in rows:
-            rate = r["success_rate"]
-            what = (f"{r['success']}/{r['planned']} = {100 * rate:5.1f} % [{100 * r['ci95'][0]:.1f}, "
-                    f"{100 * r['ci95'][1]:.1f}] %" if math.isfinite(rate) else "none planned")
-            print(f"  {', '.join(f'{k}={v}' for k, v in r['params'].items()):<48} planned {r['planned']:>4}/"
-                  f"{r['throws']:<4} success {what}")
+        from bat_opt.sim.closed_loop import planned_text, success_text
+
+        for r in rows:   # success over the planned throws, the planned fraction beside it (simulate's)
+            print(f"  {', '.join(f'{k}={v}' for k, v in r['params'].items()):<48} planned "
+                  f"{planned_text(r['planned'], r['throws']):<18} success {success_text(r['success'], r['planned'])}")
     if csv_path is not None:
         buf = io.StringIO()
         names = [p.name for p in params]
