@@ -26,8 +26,9 @@ jitter under every configuration: common random numbers):
 
 Runs are cached in ``--cache`` (JSON, keyed by configuration, throws and seed), so an
 interrupted run continues and the tables can be printed again without simulating
-(``--workers`` does not change a result: every throw has its own seed). BAT_OPT_QUICK=1: 2
-throws, one sensitivity source, no figure unless asked.
+(``--workers`` does not change a result: every throw has its own seed). BAT_OPT_QUICK=1 (the
+smoke test): 1 throw a run, the timing table for the ball only and without its warm-up, one
+sensitivity source at two scales, no figure unless asked.
 """
 
 from __future__ import annotations
@@ -58,7 +59,7 @@ QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
 OBJECTS = {"ball": "fig8a_pingpong.toml", "hexagon": "fig8b_hexagon.toml"}
 #: the [sim] fields that size an error source (arm is a choice, mu the truth's friction: 0 by default)
 SOURCES = [f.name for f in fields(Sim) if f.name not in ("arm", "mu")]
-SCALES = (0.0, 0.5, 1.0, 2.0)
+SCALES = (0.0, 1.0) if QUICK else (0.0, 0.5, 1.0, 2.0)
 PAPER = {"ball": ("ping-pong ball", "20 (33.3 %)", "10 (16.7 %)", "19 (31.7 %)", "11 (18.3 %)"),
          "hexagon": ("cork hexagon", "15 (48.4 %)", "4 (12.9 %)", "8 (25.8 %)", "4 (12.9 %)")}
 
@@ -243,8 +244,8 @@ def timing(objects, throws: int, seed: int) -> None:
         sets = [with_truth(LoopSettings(mode="replan"), P, seed, "realistic") for P in probs]
         hand = world.random_hand_throws(np.random.default_rng(seed), throws, around=P0)
         frames = [[] for _ in CHOICES]
-        for P, S in zip(probs, sets):   # warm-up: CasADi's miss Jacobian and the caches are built untimed
-            run_throw(P, hand[0], S, seed * 1_000_003, 0)
+        for P, S in zip(probs, sets) if not QUICK else ():   # warm-up: CasADi's miss Jacobian and the
+            run_throw(P, hand[0], S, seed * 1_000_003, 0)                # caches are built untimed
         for i, h in enumerate(hand):
             for j, (P, S) in enumerate(zip(probs, sets)):
                 frames[j] += run_throw(P, h, S, seed * 1_000_003 + i, i).planning_times
@@ -274,8 +275,8 @@ def sensitivity(runs: Runs, sources, throws: int, figure: Path | None) -> None:
     print(f"### Sensitivity: the ball, replan, realistic truth, one source scaled ({throws} throws a point, "
           f"seed {runs.seed}; the others at their defaults; success k/n over the n planned of the {throws} throws)")
     print()
-    print("| source (default) | x 0 | x 0.5 | x 1 | x 2 |")
-    print("|---|---:|---:|---:|---:|")
+    print("| source (default) | " + " | ".join(f"x {k:g}" for k in SCALES) + " |")
+    print("|---|" + "---:|" * len(SCALES))
     for src, row in pts.items():
         default = "" if src.startswith("arm") else f" ({getattr(Sim(), src):g})"
         cells = {k: success_cell(s) for k, s in row}
@@ -317,12 +318,12 @@ def plot(pts, path: Path, throws: int, seed: int) -> None:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--throws", type=int, default=2 if QUICK else 500)
-    ap.add_argument("--sens-throws", type=int, default=2 if QUICK else 100)
+    ap.add_argument("--throws", type=int, default=1 if QUICK else 500)
+    ap.add_argument("--sens-throws", type=int, default=1 if QUICK else 100)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--workers", type=int, default=1 if QUICK else 2)
     ap.add_argument("--objects", default=",".join(OBJECTS))
-    ap.add_argument("--timing-throws", type=int, default=2 if QUICK else 40)
+    ap.add_argument("--timing-throws", type=int, default=1 if QUICK else 40)
     ap.add_argument("--parts", default="table,robust,timing,sensitivity")
     ap.add_argument("--cache", type=Path, default=None, help="JSON file of runs (read, then extended)")
     ap.add_argument("--figure", type=Path, default=None if QUICK else ROOT / "docs/figures/sensitivity.png")
@@ -339,7 +340,7 @@ def main(argv=None) -> int:
     if "robust" in parts:
         robust(runs, objects)
     if "timing" in parts:
-        timing(objects, args.timing_throws, args.seed)
+        timing(objects[:1] if QUICK else objects, args.timing_throws, args.seed)
     if "sensitivity" in parts:
         sensitivity(runs, SOURCES[:1] if QUICK else SOURCES, args.sens_throws, args.figure)
     print(f"<!-- {time.perf_counter() - t0:.0f} s (cached runs are not re-run) -->")

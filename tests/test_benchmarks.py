@@ -3,7 +3,9 @@ headless, as a user runs it, must exit 0 and print its table.
 
 Bug caught: a benchmark script broken by a change of the library it measures (a renamed
 option, field or function), which nothing else runs. The quick mode's numbers are not checked:
-they are a handful of runs.
+they are a handful of runs. No wall-clock limit: a quick mode is sized to finish in seconds
+on an idle 2-core machine (BAT_OPT_QUICK, measured in the closing note of issue 19), and a slow
+or loaded machine must not fail a test; a hang is CI's to catch.
 """
 
 import os
@@ -52,7 +54,7 @@ def test_benchmark_runs_in_quick_mode(script):
     table, after a change of the library API it calls."""
     env = dict(os.environ, BAT_OPT_QUICK="1", MPLBACKEND="Agg")
     r = subprocess.run([sys.executable, str(ROOT / "benchmarks" / script)], capture_output=True, text=True,
-                       env=env, cwd=ROOT, timeout=120)
+                       env=env, cwd=ROOT)
     assert r.returncode == 0, r.stderr[-3000:]
     assert "Traceback" not in r.stderr
     for line in TABLES[script]:
