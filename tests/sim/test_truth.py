@@ -429,10 +429,12 @@ def test_ideal_run_ignores_the_sim_table(ball):
 
 
 def test_sweep_over_a_sim_key_changes_the_realistic_truth_only():
-    """sweep's sim.* keys size the realistic truth's sources and nothing under the ideal one: a
-    drag spread of 0.9 moves the throw's target error under --truth realistic, and the ideal
-    rows are equal. Bug caught: sweep running every combination under the ideal truth (then a
-    sensitivity sweep would show flat lines), or the [sim] table leaking into the ideal truth."""
+    """sweep's sim.* keys size the realistic truth's sources: a drag spread of 0.9 moves the
+    throw's target error under --truth realistic; under the ideal truth, which reads none of
+    them (every value would give the same rows), the key is refused, naming it (issue 19: an
+    option that does not apply is refused, not ignored). Bug caught: sweep running every
+    combination under the ideal truth (then a sensitivity sweep would show flat lines), a sim.*
+    key silently accepted where it changes nothing."""
     from bat_opt.analysis import sweep
     from bat_opt.problem import problem_data
 
@@ -440,12 +442,11 @@ def test_sweep_over_a_sim_key_changes_the_realistic_truth_only():
     params = [sweep.parse_param("sim.drag_spread=0,0.9")]
     s = LoopSettings(mode="plan-once")
     real = sweep.run(data, params, 1, 0, s, progress=False, truth="realistic")
-    ideal = sweep.run(data, params, 1, 0, s, progress=False)
     e_real = [r["summary"]["median_target_error_m"] for r in real]      # NaN: the bat missed
-    e_ideal = [r["summary"]["median_target_error_m"] for r in ideal]
-    assert math.isfinite(e_ideal[0]) and e_ideal[0] == e_ideal[1]
     assert math.isfinite(e_real[0]) and not e_real[1] == e_real[0]
     assert [r["planned"] for r in real] == [1, 1]
+    with pytest.raises(sweep.SweepError, match=r"--param sim.drag_spread: does not apply under --truth ideal"):
+        sweep.run(data, params, 1, 0, s, progress=False)
 
 
 def test_drawn_throws_fly_the_realistic_flight(ball):
