@@ -87,13 +87,19 @@ def _problem(args):
 
 
 def run(problems, planners=("discretised", "nlp"), starts: str = "branches", solver: str | None = None,
-        progress: bool = True,
+        progress: bool | str = True,
         scheduler: str = SCHEDULER_LOCAL, workers: int = 1):
     """Run the planners on every problem, one task per problem on ``scheduler``
-    (:func:`bat_opt.parallel.run_tasks`); returns (rows in problem order, plans) with
-    plans[(problem, planner)]. ``solver``: the NLP planners' solver (None: their default)."""
-    results = run_tasks(_problem, [(P, tuple(planners), starts, solver) for P in problems], scheduler=scheduler,
-                        workers=workers, progress=progress, desc="compare")
+    (:func:`bat_opt.parallel.run_tasks`, whose ``progress`` this is); returns (rows in problem
+    order, plans) with plans[(problem, planner)]. ``solver``: the NLP planners' solver (None:
+    their default). On Ctrl-C, run_tasks' Interrupted: :func:`merge` of its finished results is
+    the comparison of the problems done."""
+    return merge(run_tasks(_problem, [(P, tuple(planners), starts, solver) for P in problems], scheduler=scheduler,
+                           workers=workers, progress=progress, desc="compare"))
+
+
+def merge(results):
+    """The (rows, plans) of :func:`run` from the per-problem results of its tasks."""
     rows, plans = [], {}
     for r, p in results:
         rows += r

@@ -16,16 +16,41 @@ from pathlib import Path
 
 from bat_opt.model.arm import ENERGY_MODELS
 from bat_opt.model.impact import IMPACT_MODELS
-from bat_opt.parallel import MAX_WORKERS, SCHEDULER_LOCAL, check_scheduler
+from bat_opt.parallel import MAX_WORKERS, PROGRESS_ALWAYS, PROGRESS_INTERVAL, SCHEDULER_LOCAL, check_scheduler
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import SELECTIONS, SWING_MODELS, ProblemError, check_friction, default_problem, load_problem
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
+#: stopped by Ctrl-C (SIGINT): 128 + 2, what a shell reports for a process that SIGINT ended
+EXIT_INTERRUPTED = 130
 
-#: shown by every --help
-EXIT_CODES = ("exit codes: 0 a plan was found (or the run completed), 1 no feasible hit (the reason is "
-              "printed), 2 invalid input or usage (one line naming the option or key, the value and what is "
-              "allowed)")
+#: what 0 and 1 mean, per subcommand (2 and 130 mean the same everywhere: :data:`EXIT_CODES`)
+EXIT_MEANINGS = {
+    "solve": "0 a plan was found, 1 no feasible hit (the reason is printed)",
+    "poses": "0 feasible poses in the Theta_2 branch the swing runs in, 1 none there (the reason is printed)",
+    "export": "0 the trajectory was written and passed its checks, 1 no plan, no swing or a failed check (the "
+              "reason is printed)",
+    "compare": "0 the comparison ran (the summary counts the plans each planner found, none included)",
+    "simulate": "0 the throws ran and at least one was planned, 1 none was planned or none comes within reach "
+                "(the reason is printed)",
+    "sweep": "0 every combination ran (the rows count the plans, none included)",
+}
+#: what the summary of a stopped run reports, for the subcommands that print one
+INTERRUPTED_REPORTS = {
+    "compare": ": the summary of the problems done so far, marked as interrupted",
+    "simulate": ": the summary of the throws done so far, marked as interrupted",
+    "sweep": ": how many throws were done",
+}
+_SHARED = ("2 invalid input or usage, or an output that cannot be written (one line naming the option or key, "
+           "the value and what is allowed, or the file and why), 130 interrupted (Ctrl-C)")
+#: shown by ``bat-opt --help``; each subcommand's --help shows its own (:func:`exit_codes`)
+EXIT_CODES = f"exit codes: 0 success and 1 no feasible hit (each command's --help says what they mean there), {_SHARED}"
+
+
+def exit_codes(command: str) -> str:
+    """The exit codes of ``command`` as its --help shows them."""
+    return f"exit codes: {EXIT_MEANINGS[command]}, {_SHARED}{INTERRUPTED_REPORTS.get(command, '')}"
+
 #: the largest counts the CLI accepts (a run beyond them would take days or exhaust memory)
 MAX_RANDOM = 100_000       #: compare --random
 MAX_THROWS = 100_000       #: simulate --throws
@@ -100,6 +125,26 @@ def check_workers(args) -> None:
     if args.scheduler != SCHEDULER_LOCAL and args.workers != 1:
         raise UsageError(f"--workers {args.workers}: applies to --scheduler local only (the cluster at "
                          f"{args.scheduler} has its own workers)")
+
+
+def progress_arg(p):
+    """--progress: progress of the run's tasks also where standard error is not a terminal."""
+    p.add_argument("--progress", action="store_true",
+                   help="show progress even when standard error is not a terminal (a log): there, a plain line "
+                        f"every {PROGRESS_INTERVAL:g} s and one at the end (default: a bar on a terminal only)")
+
+
+def progress_of(args):
+    """The ``progress`` argument of :func:`bat_opt.parallel.run_tasks` that ``args`` asks for."""
+    return PROGRESS_ALWAYS if getattr(args, "progress", False) else True
+
+
+def interrupted_line(e, what: str, unwritten=()) -> str:
+    """The one line of a run that Ctrl-C stopped (``e`` a bat_opt.parallel.Interrupted): how many
+    of its tasks (``what``: "throws", "problems") were done, and the files not written."""
+    files = [f for f in unwritten if f]
+    return (f"bat-opt: interrupted (Ctrl-C): {e.done} of {e.total} {what} done"
+            + (f"; not written: {', '.join(files)}" if files else ""))
 
 
 def seed_arg(p):
@@ -205,12 +250,19 @@ def check_output_path(flag: str, path) -> Path | None:
 
 
 def check_parent(flag: str, p: Path) -> Path:
-    """``p``'s directory exists and is writable (else a UsageError naming the flag); returns p."""
+    """``p``'s directory exists and a file can be created in it (else a UsageError naming the
+    flag); returns p. Writability is tried, not asked: a temporary file is created there and
+    removed (``os.access`` says yes to root in a read-only /sys and in /proc, and to a full or
+    read-only mount)."""
     parent = p.resolve().parent
     if not parent.is_dir():
         raise UsageError(f"{flag} {p}: directory {str(p.parent)!r} does not exist")
-    if not os.access(parent, os.W_OK):
-        raise UsageError(f"{flag} {p}: directory {str(p.parent)!r} is not writable")
+    try:
+        fd, probe = tempfile.mkstemp(prefix=f".{p.name}.", suffix=".probe", dir=parent)
+    except OSError as e:
+        raise UsageError(f"{flag} {p}: directory {str(p.parent)!r} is not writable ({e.strerror or e})") from None
+    os.close(fd)
+    os.unlink(probe)
     return p
 
 
@@ -312,7 +364,10 @@ def atomic_path(flag: str, path, suffix: str = ".tmp"):
     onto ``path`` with the old file's permissions (or the umask's), on any failure removed (the
     old file, or none, stays). An OSError becomes a one-line UsageError naming ``flag``."""
     path = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.resolve().parent)
+    try:
+        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=suffix, dir=path.resolve().parent)
+    except OSError as e:   # the directory went away or became read-only since it was checked
+        raise UsageError(f"{flag} {path}: cannot write ({e.strerror or e})") from None
     os.close(fd)
     try:
         yield tmp

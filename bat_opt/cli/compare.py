@@ -5,12 +5,14 @@ from __future__ import annotations
 import csv
 import io
 import json
+import sys
 
 import numpy as np
 
-from bat_opt.cli.common import (EXIT_OK, MAX_RANDOM, UsageError, as_flag, bounded_int, check_distinct_outputs,
-                                check_output_path, check_plot_path, check_solver, check_workers, save, say,
-                                scheduler_args, seed_arg, solver_arg, write_file)
+from bat_opt.cli.common import (EXIT_INTERRUPTED, EXIT_OK, MAX_RANDOM, UsageError, as_flag, bounded_int,
+                                check_distinct_outputs, check_output_path, check_plot_path, check_solver,
+                                check_workers, interrupted_line, progress_arg, progress_of, save, say, scheduler_args,
+                                seed_arg, solver_arg, write_file)
 from bat_opt.planners import get_planner, make_options, planner_names
 from bat_opt.problem import check_friction, load_problem
 
@@ -33,6 +35,7 @@ def add_arguments(p) -> None:
                    help="Coulomb coefficient between bat and object for every problem (overrides [task] friction)")
     solver_arg(p)
     scheduler_args(p)
+    progress_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (rows and summary)")
     p.add_argument("--csv", metavar="FILE", help="write one row per problem and planner (a file, written atomically)")
     p.add_argument("--plot", metavar="FILE", help="draw Fig. 6a for the first problem: feasible region and optima")
@@ -70,13 +73,27 @@ def run(args) -> int:
     if args.friction is not None:
         mu = args.friction
         problems = [as_flag(lambda: check_friction(p.with_task(friction=mu)), "task", {"friction": mu}) for p in problems]
-    rows, plans = compare.run(problems, planners, starts=args.starts or "branches", solver=args.solver,
-                             scheduler=args.scheduler, workers=args.workers)
+    from bat_opt.parallel import Interrupted
+
+    try:
+        rows, plans = compare.run(problems, planners, starts=args.starts or "branches", solver=args.solver,
+                                  scheduler=args.scheduler, workers=args.workers, progress=progress_of(args))
+        stopped = None
+    except Interrupted as e:   # Ctrl-C: the summary of the problems done, and no files
+        rows, plans = compare.merge(r for r, done in zip(e.results, e.finished) if done)
+        stopped = e
     summary = compare.summarize(rows, planners)
     if args.json:
-        print(json.dumps({"rows": compare.rows_as_dicts(rows), "summary": summary}, indent=2))
+        print(json.dumps({"rows": compare.rows_as_dicts(rows), "summary": summary, "interrupted": stopped is not None,
+                          "problems_done": summary["problems"], "problems_total": len(problems)}, indent=2))
     else:
+        if stopped is not None:
+            print(f"INTERRUPTED (Ctrl-C) after {stopped.done} of {stopped.total} problems: the summary counts the "
+                  f"problems done")
         print(compare.format_summary(summary))
+    if stopped is not None:
+        print(interrupted_line(stopped, "problems", (args.csv, args.plot)), file=sys.stderr)
+        return EXIT_INTERRUPTED
     if csv_path is not None:
         buf = io.StringIO()
         dicts = compare.rows_as_dicts(rows)

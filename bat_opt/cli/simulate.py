@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import json
 import sys
+from collections import Counter
 from dataclasses import replace
 
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, MAX_THROWS, UsageError, animate_arg, bounded_int,
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_OK, MAX_THROWS, UsageError, animate_arg,
+                                bounded_int, interrupted_line, progress_arg, progress_of,
                                 check_distinct_outputs, check_loop_hit_time, ignore_hit_time_arg,
                                 check_animation_path, check_plot_path, check_workers, planner_arg, problem_arg,
                                 save, save_animation, say, scheduler_args, seed_arg)
@@ -38,6 +40,7 @@ def add_arguments(p) -> None:
     p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
     p.add_argument("--drop", type=float, default=None, metavar="P",
                    help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
+    progress_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="target-error histograms per mode and one throw's flight")
     animate_arg(p, "animate one throw (--throw; of the plan-once run with --mode both): the arm at rest, its "
@@ -83,8 +86,14 @@ def run(args) -> int:
     truth = settings_of[modes[0]].truth
     drop = settings_of[modes[0]].camera.drop_probability
     # every mode's throws are tasks of one run: one cluster, its workers' solvers built once
-    outs, hand = simulate_settings(problem, args.throws, args.seed, list(settings_of.values()), workers=args.workers,
-                                   scheduler=args.scheduler)
+    from bat_opt.parallel import Interrupted
+
+    try:
+        outs, hand = simulate_settings(problem, args.throws, args.seed, list(settings_of.values()), workers=args.workers,
+                                       scheduler=args.scheduler, progress=progress_of(args))
+        stopped = None
+    except Interrupted as e:   # Ctrl-C: the summary of the throws done, and no files
+        outs, hand, stopped = _done_so_far(e, len(modes), args.throws), None, e
     results = dict(zip(modes, outs))
     summaries = [summarize(results[mode], f"{args.planner}, {mode}") for mode in modes]
     key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape.kind)
@@ -92,7 +101,8 @@ def run(args) -> int:
         from bat_opt.sim.closed_loop import PAPER_TABLE_II
 
         doc = {"problem": problem.name, "seed": args.seed, "summaries": summaries,
-               "paper_table_ii": PAPER_TABLE_II.get(key)}
+               "paper_table_ii": PAPER_TABLE_II.get(key), "interrupted": stopped is not None,
+               "throws_done": {mode: len(results[mode]) for mode in modes}}
         if truth is not None:
             from bat_opt.sim.closed_loop import throw_record
 
@@ -102,9 +112,16 @@ def run(args) -> int:
     else:
         print(f"problem   {problem.name}: {args.throws} throws, seed {args.seed}, planner {args.planner}"
               + (" (noiseless)" if args.noiseless else ""))
+        if stopped is not None:
+            print(f"INTERRUPTED (Ctrl-C) after {stopped.done} of {stopped.total} throws ("
+                  + ", ".join(f"{mode} {len(results[mode])}" for mode in modes)
+                  + f" of {args.throws}): the summary counts the throws done")
         if truth is not None:
             print(truth.describe() + ("" if drop == problem.sim.drop else f" (--drop {drop:g})"))
         print(format_summary(summaries, key))
+    if stopped is not None:
+        print(interrupted_line(stopped, "throws", (args.plot, args.animate)), file=sys.stderr)
+        return EXIT_INTERRUPTED
     if truth is not None:   # draw the flights the throws flew (the same draws in every mode)
         from bat_opt.sim.truth import true_throws
 
@@ -115,7 +132,26 @@ def run(args) -> int:
         say(args, save(plot_simulation(problem, results, hand), args.plot))
     if animation is not None:
         _animate(args, problem, modes[0], results[modes[0]], hand, settings_of[modes[0]], animation)
+    if not any(s["planned"] for s in summaries):
+        return _none_planned(results)
     return EXIT_OK
+
+
+def _none_planned(results) -> int:
+    """No throw got a plan in any mode: exit 1 with the commonest reason, as solve does for no hit."""
+    reasons = Counter(o.reason or "no plan" for outcomes in results.values() for o in outcomes)
+    reason, k = reasons.most_common(1)[0]
+    n = sum(len(outcomes) for outcomes in results.values())
+    print(f"bat-opt: no throw was planned ({n} throws{' over the modes' if len(results) > 1 else ''}); "
+          f"the commonest reason ({k} of them): {reason}", file=sys.stderr)
+    return EXIT_INFEASIBLE
+
+
+def _done_so_far(e, n_modes: int, throws: int) -> list[list]:
+    """The outcomes of the throws that finished before Ctrl-C (``e``, a bat_opt.parallel.Interrupted),
+    one list per mode: simulate_settings runs every throw of the first mode, then of the next."""
+    return [[o for o, done in zip(e.results[j * throws:(j + 1) * throws], e.finished[j * throws:(j + 1) * throws])
+             if done] for j in range(n_modes)]
 
 
 def _check_animate(args):

@@ -9,7 +9,8 @@ from pathlib import Path
 
 from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_distinct_outputs,
                                 check_loop_hit_time, check_output_path, check_plot_path, check_workers,
-                                ignore_hit_time_arg, planner_arg, problem_arg, save, say, scheduler_args, seed_arg,
+                                ignore_hit_time_arg, planner_arg, problem_arg, progress_arg, progress_of, save, say,
+                                scheduler_args, seed_arg,
                                 write_file)
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, planner_names
@@ -36,6 +37,7 @@ def add_arguments(p) -> None:
     ignore_hit_time_arg(p)
     planner_arg(p, "planner of each frame: one that can spread its scan over camera frames")
     scheduler_args(p)
+    progress_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--csv", metavar="FILE", help="write one row per combination (a file, written atomically)")
     p.add_argument("--plot", metavar="FILE", help="success against each swept parameter, with 95 %% intervals")
@@ -69,7 +71,7 @@ def run(args) -> int:
         check_loop_hit_time(args, hit_time, NAME)
         settings = LoopSettings(mode=args.mode, planner=args.planner)
         rows = sweep.run(data, params, args.throws, args.seed, settings, scheduler=args.scheduler,
-                         workers=args.workers, name=name, truth=args.truth)
+                         workers=args.workers, name=name, truth=args.truth, progress=progress_of(args))
     except sweep.SweepError as e:
         raise UsageError(str(e)) from None
     if args.json:

@@ -86,3 +86,38 @@ def test_simulate_runs_on_an_external_scheduler(capsys, tmp_path):
 def test_a_bad_scheduler_address_is_one_line(capsys, value, words):
     code, _, err = run_cli(capsys, "compare", "--random", "1", "--scheduler", value)
     assert code == 2 and words in err
+
+
+def test_a_two_worker_run_writes_nothing_on_standard_error():
+    """A normal --workers 2 run, with port 8787 (Dask's default for the scheduler's HTTP server)
+    taken, as another cluster on the machine would take it: standard error stays empty. Bugs
+    caught: a "Port 8787 is already in use" warning, a heartbeat or comm traceback logged by a
+    worker or the scheduler while the cluster shuts down."""
+    with socket.socket() as s:
+        try:
+            s.bind(("0.0.0.0", 8787))
+            s.listen()
+        except OSError:
+            pass   # taken already: by another cluster, which is the case in question
+        r = subprocess.run([sys.executable, "-m", "bat_opt", "simulate", "--throws", "2", "--mode", "plan-once",
+                            "--workers", "2"], capture_output=True, text=True)
+    assert r.returncode == 0 and "2 throws" in r.stdout
+    assert r.stderr == ""
+
+
+def test_an_interrupt_keeps_the_finished_results_in_task_order():
+    """run_tasks in this process, stopped by a KeyboardInterrupt in its third task: Interrupted
+    carries the two results before it, in their places, and says which finished. Bug caught:
+    the finished work dropped, or a task marked finished whose result is None."""
+    from bat_opt.parallel import Interrupted, run_tasks
+
+    with pytest.raises(Interrupted) as e:
+        run_tasks(_stop_at_two, [0, 1, 2, 3], progress=False)
+    assert e.value.results == [10, 11, None, None] and e.value.finished == [True, True, False, False]
+    assert (e.value.done, e.value.total) == (2, 4) and isinstance(e.value, KeyboardInterrupt)
+
+
+def _stop_at_two(i):
+    if i == 2:
+        raise KeyboardInterrupt
+    return 10 + i

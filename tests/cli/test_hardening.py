@@ -111,6 +111,74 @@ def test_a_failed_write_leaves_the_old_file_and_no_temporary_file(tmp_path):
     assert target.read_text() == "new contents\n"
 
 
+# --- outputs that cannot be written: one line before any work, nothing half-written ----------
+
+@pytest.mark.parametrize("argv, flag, words", [
+    (["solve", "--plot", "/proc/x.png"], "--plot /proc/x.png", "directory '/proc' is not writable"),
+    (["solve", "--animate", "/proc/x.gif"], "--animate /proc/x.gif", "directory '/proc' is not writable"),
+    (["export", "--out", "/sys/x.csv"], "--out /sys/x.csv", "directory '/sys' is not writable"),
+    (["compare", "--random", "1", "--csv", "/sys/rows.csv"], "--csv /sys/rows.csv", "directory '/sys' is not writable"),
+    (["simulate", "--throws", "1", "--plot", "/proc/x.png"], "--plot /proc/x.png", "directory '/proc' is not writable"),
+])
+def test_an_unwritable_directory_is_refused_before_any_work(run, argv, flag, words):
+    """/proc and /sys refuse new files even to root, whom os.access calls able to write anywhere
+    (bug caught: the check asked os.access, so the solve ran and the write then died with a
+    FileNotFoundError or PermissionError traceback)."""
+    code, out, err = run(*argv)
+    assert code == 2 and out == "", err
+    assert err.startswith(f"bat-opt: error: {flag}: {words} (") and len(err.strip().splitlines()) == 1
+
+
+def test_the_writability_check_leaves_nothing_behind(tmp_path):
+    """The check creates a file to know it can, and removes it (bug caught: a probe file left
+    beside the user's outputs)."""
+    from bat_opt.cli.common import check_output_path
+
+    assert check_output_path("--csv", tmp_path / "rows.csv") == tmp_path / "rows.csv"
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_directory_gone_between_the_check_and_the_write_is_one_line(tmp_path):
+    """The write's own temporary file fails (the directory removed after the check): a one-line
+    UsageError, not a FileNotFoundError traceback."""
+    from bat_opt.cli.common import UsageError, write_file
+
+    with pytest.raises(UsageError, match=r"--csv .*gone/rows.csv: cannot write \(No such file or directory\)"):
+        write_file("--csv", tmp_path / "gone" / "rows.csv", "a,b\n")
+
+
+def _closed_stdout(argv):
+    """``bat-opt ARGV >&-``: standard output closed in the child (file descriptor 1 not open)."""
+    import os
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "bat_opt", *argv], stderr=subprocess.PIPE, text=True,
+                          preexec_fn=lambda: os.close(1))
+
+
+@pytest.mark.parametrize("argv", [["solve", "--json"], ["export"], ["compare", "--random", "2"],
+                                  ["simulate", "--throws", "1", "--mode", "plan-once"]])
+def test_a_closed_standard_output_is_one_line_and_exit_2(argv):
+    """Bug caught: an AttributeError traceback (sys.stdout is None) after the whole run."""
+    r = _closed_stdout(argv)
+    assert r.returncode == 2, r.stderr
+    assert r.stderr == ("bat-opt: error: standard output is closed; redirect it (>/dev/null to discard the report, "
+                        "or to a file)\n")
+
+
+def test_a_closed_standard_error_keeps_errors_out_of_the_data():
+    """``2>&-``: an error goes nowhere rather than into standard output (print(file=None) writes
+    to stdout), and the exit code still says it."""
+    import os
+    import subprocess
+    import sys
+
+    r = subprocess.run([sys.executable, "-m", "bat_opt", "solve", "--hit-time", "1e308", "--json"],
+                       stdout=subprocess.PIPE, text=True, preexec_fn=lambda: os.close(2))
+    assert r.returncode == 2 and r.stdout == ""
+
+
 @pytest.mark.parametrize("argv", [["solve", "--json"], ["export"], ["compare", "--random", "1"]])
 def test_a_full_standard_output_is_one_line_and_exit_2(argv):
     import subprocess
@@ -169,6 +237,7 @@ def test_every_plot_says_where_it_went(run, tmp_path, command, extra):
 
 def test_help_shows_every_option_with_a_line_its_default_and_the_exit_codes(capsys):
     from bat_opt.cli import build_parser
+    from bat_opt.cli.common import exit_codes
 
     parser = build_parser()
     sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
@@ -176,19 +245,29 @@ def test_help_shows_every_option_with_a_line_its_default_and_the_exit_codes(caps
         for action in p._actions:
             if action.option_strings and action.dest != "help":
                 assert action.help, f"{name} {action.option_strings[0]} has no help line"
-        text = p.format_help()
-        assert "exit codes: 0 a plan was found" in text, name
+        # its own exit codes, 130 included (bug caught: every command's --help saying "1 no
+        # feasible hit", simulate's too, which exited 0 with no throw planned)
+        assert p.epilog == exit_codes(name) and "130 interrupted (Ctrl-C)" in p.epilog, name
+        assert " ".join(p.format_help().split()).endswith(" ".join(exit_codes(name).split())), name
+    assert "1 no feasible hit" in sub.choices["solve"].epilog
+    assert "1 none was planned" in sub.choices["simulate"].epilog
+    for name in ("compare", "sweep"):   # they exit 0 whatever the planners found: no 1 to document
+        assert " 1 " not in sub.choices[name].epilog, name
     solve_help = sub.choices["solve"].format_help()
     assert "(default: discretised)" in solve_help
     assert "(default: 100)" in sub.choices["simulate"].format_help()
 
 
-def test_a_simulation_without_any_plan_prints_none_not_nan(run, tmp_path):
-    """No throw can be planned with a crawling arm: the summary says none, never nan%."""
+def test_a_simulation_without_any_plan_prints_none_not_nan_and_exits_1(run, tmp_path):
+    """No throw can be planned with a crawling arm: the summary says none, never nan%, and the
+    exit code is 1 with the commonest reason, as solve's for no feasible hit (bug caught: exit 0
+    with 0 of N throws planned)."""
     slow = with_line("arm", "omega", "[0.01, 0.01]")
     code, out, err = run("simulate", problem_file(tmp_path, slow), "--throws", "2", "--mode", "plan-once")
-    assert code == 0, err
+    assert code == 1, err
     assert "nan" not in out.lower() and "0 of 2 throws planned" in out and "median target error none" in out
+    assert err.startswith("bat-opt: no throw was planned (2 throws); the commonest reason (2 of them): ")
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_a_polygon_with_too_many_vertices_is_refused(run, tmp_path):

@@ -66,4 +66,5 @@ def test_realistic_json_reports_the_truth_and_a_source_per_throw(run):
                 assert r["miss_source"] in r["attribution_target_error_m"]
     code, out, _ = run("simulate", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--throws", "1", "--mode",
                        "plan-once", "--json")
-    assert code == 0 and set(json.loads(out)) == {"problem", "seed", "summaries", "paper_table_ii"}
+    assert code == 0 and set(json.loads(out)) == {"problem", "seed", "summaries", "paper_table_ii", "interrupted",
+                                                  "throws_done"}
