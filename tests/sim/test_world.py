@@ -108,6 +108,10 @@ def test_actuation_noise_statistics():
     sig = np.array([*noise.sigma_theta, *noise.sigma_theta_dot])
     assert np.all(np.abs(err.mean(axis=0)) < SE * sig / math.sqrt(N))
     assert np.all(np.abs(err.std(axis=0) / sig - 1) < SE / math.sqrt(2 * N))
+    # independent errors: every pair of the four uncorrelated (a rate error drawn from its angle's
+    # normal would make them perfectly correlated)
+    r = np.corrcoef(err.T)
+    assert np.all(np.abs(r[np.triu_indices(4, 1)]) < SE / math.sqrt(N))
     a = noise.apply((0.1, 2.0), (-0.5, -4.0), np.random.default_rng(9))
     assert a == noise.apply((0.1, 2.0), (-0.5, -4.0), np.random.default_rng(9))
     assert ActuationNoise.none().apply((0.1, 2.0), (-0.5, -4.0), rng) == ((0.1, 2.0), (-0.5, -4.0))
@@ -230,3 +234,70 @@ def test_bat_truth_is_the_impact_worked_by_hand(name):
         assert out.state_after[5] == pytest.approx(w2, rel=1e-12)
         assert out.target_error == pytest.approx(err, abs=1e-9)
     assert err > 1e-3          # the rate error moved the object off the target: the check is not vacuous
+
+
+def test_hand_throws_spread_as_the_throw_spread_says():
+    """150 throws around the Fig. 7 polygon (spin 10 rad/s): the through-points uniform over the
+    disc of radius 0.15 m about the nominal hit point (the mean of r^2 / R^2 is 1/2 for a uniform
+    disc, 1/3 if r itself were uniform; within 4 standard errors, sqrt(1/12 / N)), and the spins
+    uniform in 10 +- 3 rad/s (every one inside, the mean within 4 standard errors, the variance
+    3^2 / 3 within 4 of its relative standard errors, sqrt((9/5 - 1) / N) for a uniform). Bug caught: through-points crowded at the
+    centre (r uniform instead of sqrt), the spin drawn about 0 instead of the problem's, a spread
+    of the wrong width."""
+    P = load_problem(EXAMPLES / "fig7_polygon.toml")
+    N, sp = 150, world.ThrowSpread()
+    throws = random_hand_throws(3, N, P)
+    hx, hy = world.nominal_hit_point(P)
+    r2 = np.array([((h.through[0] - hx) ** 2 + (h.through[1] - hy) ** 2) / sp.through_radius ** 2 for h in throws])
+    assert np.all(r2 <= 1.0 + 1e-12)
+    assert abs(r2.mean() - 0.5) < SE * math.sqrt(1 / 12 / N)
+    w0 = float(P.flight.at(0.0)[5])
+    assert w0 == 10.0
+    dw = np.array([h.angular_velocity - w0 for h in throws])
+    assert np.all(np.abs(dw) <= sp.spin)
+    assert abs(dw.mean()) < SE * sp.spin / math.sqrt(3 * N)
+    assert abs(dw.var() / (sp.spin ** 2 / 3) - 1) < SE * math.sqrt(0.8 / N)
+
+
+def test_a_mistimed_hit_is_the_impact_worked_by_hand_at_the_contact(default_plan):
+    """The object 3 ms late (as above): at the contact time bat_truth reports, the object is
+    where its flight puts it then and the arm where its constant rates do; the hit there, worked by
+    hand (:func:`_hand_hit`), gives the velocities after it, the position they start from (the
+    contact's, not the commanded time's) and the target error. Bug caught: the flight after a
+    mistimed hit started from the object's state at the commanded time (a 1 cm jump here), the
+    arm's pose at the contact not advanced by its rates."""
+    P, plan = default_plan
+    late = P.flight.at(plan.t_hit - 0.003)
+    out = bat_truth(P, late, plan.theta, plan.theta_dot)
+    assert out.touched and 0.0 < out.contact_time < 0.003
+    dt = out.contact_time
+    state = np.array([float(v) for v in P.flight.at(plan.t_hit - 0.003 + dt)])
+    th = (plan.theta[0] + plan.theta_dot[0] * dt, plan.theta[1] + plan.theta_dot[1] * dt)
+    np.testing.assert_allclose(out.theta, th, rtol=0, atol=1e-12)
+    V, w2, err = _hand_hit(P, state, th, plan.theta_dot)
+    np.testing.assert_allclose(out.state_after[:2], state[:2], rtol=0, atol=1e-9)
+    np.testing.assert_allclose(out.state_after[2:4], V, rtol=1e-7, atol=0)
+    assert out.state_after[5] == pytest.approx(w2, rel=1e-7)
+    assert out.target_error == pytest.approx(err, abs=1e-6)
+    assert math.hypot(*(state[:2] - np.array(late[:2]))) > 0.005
+
+
+def test_a_touch_beyond_the_bat_s_tip_at_the_commanded_time_is_no_hit(default_plan):
+    """The object placed so that at the commanded time its boundary touches the bat's line
+    exactly (gap 0) 5 cm beyond the tip (a = l2 + lb + 0.05): that is not a contact on the bat
+    (18), and the sweep around it finds none either, so the hit misses, saying so. Bug caught: a
+    contact at the commanded time accepted without the on-bat check (the object batted by air
+    beyond the tip)."""
+    P, plan = default_plan
+    th1, th2 = plan.theta
+    J2 = P.arm.l1 * np.array([math.cos(th1), math.sin(th1)])
+    u = np.array([math.cos(th1 + th2), math.sin(th1 + th2)])
+    s0 = np.array([float(v) for v in P.flight.at(plan.t_hit)])
+    n = np.array([-u[1], u[0]])
+    n = n * np.sign(n @ (s0[:2] - J2))
+    r = np.array([float(v) for v in P.object.shape.support(s0[4], *n)])
+    s0[:2] = J2 + (P.arm.l2 + P.arm.lb + 0.05) * u - r
+    out = bat_truth(P, s0, plan.theta, plan.theta_dot)
+    assert not out.touched and "off the bat" in out.reason, out.reason
+    static = bat_truth(P, s0, plan.theta, plan.theta_dot, contact="static")
+    assert not static.touched and "off the bat" in static.reason
