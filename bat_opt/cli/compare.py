@@ -84,8 +84,9 @@ def run(args) -> int:
         stopped = e
     summary = compare.summarize(rows, planners)
     if args.json:
+        done = stopped.done if stopped is not None else len(problems)
         print(json.dumps({"rows": compare.rows_as_dicts(rows), "summary": summary, "interrupted": stopped is not None,
-                          "problems_done": summary["problems"], "problems_total": len(problems)}, indent=2))
+                          "problems_done": done, "problems_total": len(problems)}, indent=2))
     else:
         if stopped is not None:
             print(f"INTERRUPTED (Ctrl-C) after {stopped.done} of {stopped.total} problems: the summary counts the "
