@@ -128,8 +128,8 @@ def _sigint_ignored():
     old = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
         yield
-    finally:
-        signal.signal(signal.SIGINT, old)
+    finally:   # (None: a handler set outside Python, which cannot be put back; the default then)
+        signal.signal(signal.SIGINT, old if old is not None else signal.SIG_DFL)
 
 
 @contextlib.contextmanager
