@@ -164,3 +164,17 @@ def test_ctrl_c_in_sweep_says_how_many_throws_were_done(tmp_path):
     done, total, _ = _interrupted_line(err, "throws")
     assert total == 80 and seen <= done < total
     _assert_group_gone(pgid)
+
+
+def test_ctrl_c_outside_a_run_of_tasks_is_one_line_and_130(monkeypatch, capsys):
+    """Ctrl-C in a solve (the scan, a plot being drawn): no run of tasks to report on, one line
+    and 130 all the same (bug caught: the KeyboardInterrupt's traceback from the scan's depths)."""
+    from bat_opt.cli import main, solve
+
+    def interrupted(args):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(solve, "run", interrupted)
+    assert main(["solve"]) == 130
+    out, err = capsys.readouterr()
+    assert out == "" and err == "bat-opt: interrupted (Ctrl-C)\n"
