@@ -142,12 +142,31 @@ def test_drag_spread_alone_changes_the_flight_and_not_the_camera(ball):
     _, tt0, fl0, f0, _ = _frames(ball, OFF, 0)
     assert T1.calibration_offset == (0.0, 0.0) and T1.calibration_rotation == 0.0 and tt1.magnus == 0.0
     assert 0.8 <= tt1.drag_factor <= 1.2 and tt1.drag_factor != 1.0
+    # the draw as docs/truth.md defines it: one uniform in [-1, 1] of the throw's drag stream
+    # (seed, 2), times the spread
+    assert tt1.drag_factor == 1.0 + 0.2 * np.random.default_rng([11, 2]).uniform(-1.0, 1.0)
     assert tt2.drag_factor - 1.0 == pytest.approx(2.0 * (tt1.drag_factor - 1.0), rel=1e-12)
     assert tt1.drag.cd == pytest.approx(tt0.drag.cd * tt1.drag_factor, rel=1e-15)
     assert not np.allclose(f1[:, 1:3], f0[:, 1:3], atol=1e-6)      # the flight differs...
     noise1 = f1[:, 1:3] - np.stack(fl1.at(times), -1)[:, :2]
     noise0 = f0[:, 1:3] - np.stack(fl0.at(times), -1)[:, :2]
     assert np.allclose(noise1, noise0, atol=1e-12)                  # ...the camera's noise does not
+
+
+def test_drag_factors_spread_uniformly_over_the_spec_s_range(ball):
+    """2000 throws' drag factors (throw seeds 0..1999) with drag_spread = 0.3: all inside
+    [0.7, 1.3], the extremes within 3 % of the spread of its ends (a uniform's gap there is
+    about 1 / N of the range), mean 1 within 4 standard errors, variance 0.3^2 / 3 within 4 of
+    its relative standard errors (sqrt(0.8 / N)). Bug caught: a spread halved or applied as a
+    sigma, factors about something other than 1."""
+    N, s = 2000, 0.3
+    T = realistic(replace(OFF, drag_spread=s), 0)
+    drag = drag_for(ball.object.shape, ball.object.mass)
+    f = np.array([throw_truth(ball, T, drag, world.Camera(), k).drag_factor for k in range(N)])
+    assert np.all((f >= 1.0 - s) & (f <= 1.0 + s))
+    assert f.min() < 1.0 - 0.97 * s and f.max() > 1.0 + 0.97 * s
+    assert abs(f.mean() - 1.0) < 4 * s / math.sqrt(3 * N)
+    assert abs(f.var() / (s * s / 3) - 1) < 4 * math.sqrt(0.8 / N)
 
 
 def test_camera_latency_shifts_the_measurements_by_one_frame(ball):

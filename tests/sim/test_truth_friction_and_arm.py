@@ -59,3 +59,34 @@ def test_the_mujoco_arm_hits_near_the_commanded_state(ball):
         assert np.max(np.abs(np.subtract(th, c))) < 0.02
         assert np.max(np.abs(np.subtract(thd, cd))) < 0.25
         assert "tracking" in o.attribution and "actuation" not in o.attribution
+
+
+def test_the_mujoco_arm_s_command_stream_cruises_past_the_hit():
+    """The stream the MuJoCo arm tracks (truth._Stream) from a swing whose samples are known in
+    closed form (q = (t^2, -t), dq = (2 t, -1), ddq = (2, 0)), hit at 0.3 s: 500 Hz rows from the
+    swing's start to 50 ms past the hit; up to the hit the swing's samples, the hit on row 150;
+    after it the hit's pose moving on at the hit's rates (q_hit + dq_hit (t - t_hit)), those rates
+    held and no acceleration, as bat-opt export's follow-through starts. Bug caught: the pose held
+    at the hit while the rates say it moves (the PD then brakes the bat against a late contact),
+    the acceleration kept past the hit, the hit on another row."""
+    from bat_opt.sim.truth import MUJOCO_AFTER, MUJOCO_RATE, _Stream
+
+    class Swing:
+        start, end = 0.0, 0.3
+
+        @staticmethod
+        def sample(t):
+            t = np.asarray(t, dtype=float)
+            return (np.column_stack([t * t, -t]), np.column_stack([2 * t, -np.ones_like(t)]),
+                    np.column_stack([np.full_like(t, 2.0), np.zeros_like(t)]))
+
+    st = _Stream(Swing, 0.3)
+    assert (st.t0, st.rate, st.hit_index) == (0.0, 500.0, 150) and MUJOCO_RATE == 500.0
+    t = np.arange(len(st.q)) / 500.0
+    assert len(t) == 176 and t[-1] >= 0.3 + MUJOCO_AFTER - 1e-12
+    before, after = t <= 0.3, t > 0.3
+    np.testing.assert_allclose(st.q[before], np.column_stack([t * t, -t])[before], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(st.q[after], np.column_stack([0.09 + 0.6 * (t - 0.3), -t])[after], rtol=0, atol=1e-15)
+    np.testing.assert_allclose(st.dq[after], np.tile([0.6, -1.0], (after.sum(), 1)), rtol=0, atol=1e-15)
+    np.testing.assert_array_equal(st.ddq[after], 0.0)
+    np.testing.assert_allclose(st.ddq[before], np.tile([2.0, 0.0], (before.sum(), 1)), rtol=0, atol=0)
