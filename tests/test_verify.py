@@ -195,3 +195,18 @@ def test_a_plan_whose_normal_is_turned_fails_same_normal(valid):
     assert checked.status is Status.CHECK_FAILED
     assert set(checked.violations) == {"same normal"}, checked.violations
     assert checked.violations["same normal"] == pytest.approx(2 * math.sin(0.005), rel=1e-9)
+
+
+def test_theta2_is_checked_in_the_branch_the_swing_runs_in(valid):
+    """Bug caught: verify holding theta2 to the standard branch's Theta_2 (arm.theta2_range)
+    instead of the problem's branch: a plan in the mirrored branch would fail, and one outside it
+    pass. The default plan (theta2 = 2.113 rad, standard) checked against the same problem with
+    WAM joint 3 turned (the mirrored branch, Theta_2 = [-3.1, 0.9]) fails "Theta_2" by
+    theta2 - 0.9, and nothing else."""
+    P, plan = valid
+    mirrored = replace(P, arm=replace(P.arm, theta2_branch="mirrored"))
+    assert mirrored.theta2_limits == (-3.1, 0.9)
+    checked = verify_plan(mirrored, plan)
+    assert checked.status is Status.CHECK_FAILED
+    assert set(checked.violations) == {"Theta_2"}, checked.violations
+    assert checked.violations["Theta_2"] == pytest.approx(plan.theta[1] - 0.9, abs=1e-12)
