@@ -98,16 +98,14 @@ def run(args) -> int:
     summaries = [summarize(results[mode], f"{args.planner}, {mode}") for mode in modes]
     key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape.kind)
     if args.json:
-        from bat_opt.sim.closed_loop import PAPER_TABLE_II
+        from bat_opt.sim.closed_loop import PAPER_TABLE_II, throw_record
 
         doc = {"problem": problem.name, "seed": args.seed, "summaries": summaries,
                "paper_table_ii": PAPER_TABLE_II.get(key), "interrupted": stopped is not None,
                "throws_done": {mode: len(results[mode]) for mode in modes}}
-        if truth is not None:
-            from bat_opt.sim.closed_loop import throw_record
-
-            doc["truth"] = dict(truth.as_dict(), drop=drop)
-            doc["throws"] = {mode: [throw_record(o) for o in results[mode]] for mode in modes}
+        # the same per-throw records under both truths (ideal: its two attribution steps, no draws)
+        doc["truth"] = dict(truth.as_dict() if truth is not None else {"truth": "ideal"}, drop=drop)
+        doc["throws"] = {mode: [throw_record(o) for o in results[mode]] for mode in modes}
         print(json.dumps(json_value(doc), indent=2))
     else:
         print(f"problem   {problem.name}: {args.throws} throws, seed {args.seed}, planner {args.planner}"

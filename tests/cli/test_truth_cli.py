@@ -66,5 +66,9 @@ def test_realistic_json_reports_the_truth_and_a_source_per_throw(run):
                 assert r["miss_source"] in r["attribution_target_error_m"]
     code, out, _ = run("simulate", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--throws", "1", "--mode",
                        "plan-once", "--json")
-    assert code == 0 and set(json.loads(out)) == {"problem", "seed", "summaries", "paper_table_ii", "interrupted",
-                                                  "throws_done"}
+    # the ideal truth's JSON has the same keys and per-throw records (its truth named, no draws)
+    ideal = json.loads(out)
+    assert code == 0 and set(ideal) == {"problem", "seed", "summaries", "paper_table_ii", "interrupted",
+                                        "throws_done", "truth", "throws"}
+    assert ideal["truth"]["truth"] == "ideal" and [r["index"] for r in ideal["throws"]["plan-once"]] == [0]
+    assert set(ideal["throws"]["plan-once"][0]) == set(d["throws"]["plan-once"][0])
