@@ -8,6 +8,7 @@ install would be broken for every user), a missing extra surfacing as a tracebac
 naming the wrong extra."""
 
 import json
+import os
 import subprocess
 import sys
 
@@ -34,7 +35,7 @@ sys.exit(code)
 
 def bat_opt_without_extras(*argv):
     r = subprocess.run([sys.executable, "-c", BLOCKED, *map(str, argv)], capture_output=True, text=True,
-                       cwd=ROOT, env={"MPLBACKEND": "Agg", "PATH": "/usr/bin:/bin", "HOME": str(ROOT)})
+                       cwd=ROOT, env=dict(os.environ, MPLBACKEND="Agg"))
     return r.returncode, r.stdout, r.stderr
 
 
