@@ -180,7 +180,7 @@ def _hit(P, C, settings):
 
 # --- an independent integration of the controller's law ------------------------------------------
 
-def _reference(arm, C, until, settings, g=G, sub=8):
+def _reference(arm, C, until, settings, g=G, sub=8, start=None):
     """The arm under the controller's documented law, integrated without MuJoCo: bat_opt's rigid
     model (arm.mass_matrix plus the armature on the diagonal; arm.inverse_dynamics for Coriolis and
     gravity; viscous damping -D theta_dot) by classical RK4 at ``sub`` steps per control cycle
@@ -190,8 +190,10 @@ def _reference(arm, C, until, settings, g=G, sub=8):
     and the last), of the plant ("plant": damping and armature included), of the rigid Table I arm
     with its masses times feedforward_scale ("planner"), or none; PD on the error with the rate
     measured exactly or through the first-order filter of the encoder differences; the PD part
-    clipped to pd_limit, the total to the arm's torque limits. Returns (tick times, theta and
-    theta_dot at the ticks, theta and theta_dot at ``until``)."""
+    clipped to pd_limit, the total to the arm's torque limits. The arm starts at rest in row 0's
+    state at t0, or ``start`` = (k0, theta, theta_dot): at tick k0 in that state, the filter
+    starting at its rates. Returns (tick times, theta and theta_dot at the ticks, theta and
+    theta_dot at ``until``)."""
     S = settings
     T = 1.0 / C.rate
     q, v = np.array(C.q[0], float), np.array(C.dq[0], float)
@@ -210,13 +212,16 @@ def _reference(arm, C, until, settings, g=G, sub=8):
         h = np.array(A.inverse_dynamics(arm, q[0], q[1], v[0], v[1], 0.0, 0.0, g)) + Dmp * v
         return np.linalg.solve(mass(arm, q[1], Arm_), tau - h)
 
+    k0 = 0
+    if start is not None:
+        k0, q, v = start[0], np.array(start[1], float), np.array(start[2], float)
     n, ticks, qs, vs = len(C.q), [], [], []
-    v_filt, q_prev, k, t = v.copy(), q.copy(), 0, float(C.t0)
+    v_filt, q_prev, k, t = v.copy(), q.copy(), k0, float(C.t0) + k0 * T
     while t < until - 1e-12:
         if S.velocity_filter is None:
             v_meas = v
         else:
-            raw = (q - q_prev) / T if k > 0 else v_filt
+            raw = (q - q_prev) / T if k > k0 else v_filt
             v_filt = v_filt + (1.0 - math.exp(-S.velocity_filter * T)) * (raw - v_filt)
             v_meas = v_filt
         q_prev = q.copy()
@@ -425,6 +430,56 @@ def test_realistic_truth_misses_the_plan_measurably_but_hits():
     err = np.abs(np.subtract(hit.theta, plan.theta))
     assert err.max() > 1e-3
     assert err.max() < 0.05 and np.max(np.abs(np.subtract(hit.theta_dot, plan.theta_dot))) < 0.1
+
+
+def test_an_arm_started_off_its_stream_mid_swing_is_the_independent_integration():
+    """The realistic arm reset mid-swing (row 100, 0.2 s) at the stream's rates but 20 and -40 mrad
+    off its pose: the PD asks for kp e = 50 and -20 N m, beyond libbarrett's 20 and 15 N m limit,
+    so the clip binds, and the rate filter starts from rates that are not 0. 60 ms of it equal
+    the controller's law integrated without MuJoCo (:func:`_reference` from the same state), to
+    1e-10 rad and 1e-8 rad/s as in the exact test. Bug caught: the PD limit not applied (an arm
+    started from rest on its stream never reaches it), the filter's first tick fed a zero
+    encoder difference instead of its initial rates (invisible from rest), the setpoint row
+    taken by truncating the clock instead of rounding it (a cycle late on a clock 1 ps early)."""
+    P, plan, C = _default()
+    k0, off = 100, np.array([0.02, -0.04])
+    assert np.all(np.abs(np.asarray(WRITTEN["kp"]) * off) > np.asarray(WRITTEN["pd_limit"]))
+    assert np.all(np.abs(C.dq[k0]) > 0.1)
+    S = M.Settings.realistic()
+    sim = M.ArmSimulator(P.arm, S, P.theta2_limits, P.model.gravity)
+    # the clock a picosecond before row k0's time, as a time computed in floating point may be:
+    # the controller reads the nearest row, k0 (moving the arm by 1e-12 s changes it by ~3e-12 rad)
+    sim.reset(C.q[k0] + off, C.dq[k0], C.t0 + k0 / C.rate - 1e-12)
+    sim.follow(C)
+    end = C.t0 + k0 / C.rate + 0.06
+    tr = sim.run(end - 1e-12)
+    ref = replace(S, damping=DATASHEET_DAMPING, velocity_filter=180.0, latency_cycles=1, feedforward="planner", **WRITTEN)
+    _, qs, vs, q_ref, v_ref = _reference(P.arm, C, end, ref, P.model.gravity, start=(k0, C.q[k0] + off, C.dq[k0]))
+    np.testing.assert_allclose(tr.theta, qs, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(tr.theta_dot, vs, rtol=0, atol=1e-8)
+    np.testing.assert_allclose(tr.final.theta, q_ref, rtol=0, atol=1e-10)
+
+
+def test_a_bat_of_some_radius_touches_an_object_within_that_radius_of_its_line():
+    """A bat of radius 2 cm and the default ellipse beside the bat's middle, its major axis (7.5
+    cm, the bounding radius) along the bat's normal and its centre 8.5 cm from the line: the
+    outline is 1 cm from the line, so inside the bat's radius (separation -1 cm, a touch), and
+    1 cm clear of a bat of radius 0. Bug caught: the quick far-away test measuring the bounding
+    circle against the bat's line and not its surface (a fat bat's touches missed)."""
+    P = default_problem()
+    sim = M.ArmSimulator(ARM, M.Settings.ideal())
+    sim.reset((0.3, 1.5))
+    s = sim.state()
+    (ax, ay), (bx, by) = s.bat_near, s.bat_tip
+    n = np.array([-(by - ay), bx - ax]) / ARM.lb
+    R = P.object.shape.bounding_radius
+    centre = np.asarray(s.bat_point(ARM.l2 + ARM.lb / 2)) + (R + 0.01) * n
+    angle = math.atan2(n[1], n[0])      # the ellipse's major (body x) axis along n
+    assert M.separation(s, centre, angle, P.object.shape).distance == pytest.approx(0.01, abs=1e-9)
+    assert M.separation(s, centre, angle, P.object.shape, radius=0.02).distance == pytest.approx(-0.01, abs=1e-9)
+    pose = lambda t: (*centre, angle)
+    assert M.BatContact(pose, P.object.shape, radius=0.02)(s)
+    assert not M.BatContact(pose, P.object.shape, radius=0.0)(s)
 
 
 def test_switching_the_command_stream_retargets_the_arm():
