@@ -5,6 +5,7 @@ of per group."""
 
 import dataclasses
 
+import numpy as np
 import pytest
 
 from bat_opt import candidates, default_problem, load_problem, solve
@@ -42,3 +43,48 @@ def test_chunks_cover_the_scan_in_order_and_respect_the_bound(monkeypatch):
     assert [len(c) for c in chunks[:-1]] == [7] * (len(chunks) - 1) and 1 <= len(chunks[-1]) <= 7
     assert list(map(float, (t for c in chunks for t in c))) == list(map(float, times))
     assert max(len(c) for c in time_chunks(P, times, most=4)) == 4
+
+
+class _Held:
+    """A flight that holds the object still at one state (x, y, angle) for 2 s: every hit time
+    sees the same contacts, so once the swing budget admits the minimum-energy rate, later hit
+    times tie with it to the last bit."""
+
+    horizon = 2.0
+
+    def __init__(self, x, y, angle):
+        self.state = (x, y, angle)
+
+    def at(self, t):
+        z = 0.0 * np.asarray(t, dtype=float)
+        x, y, angle = self.state
+        return x + z, y + z, z, z, angle + z, z
+
+
+def test_exact_ties_across_chunks_keep_the_earliest_hit_time(monkeypatch):
+    """Bug caught: the min-energy scan's comparison across chunks written '<=' (a tie goes to the
+    later chunk) where one argmin over the whole scan keeps the first: the plan would depend on the
+    chunk size. The object held still where the default throw is at 0.38 s: hundreds of hit times
+    share the least energy exactly; the plan is at the first of them (from the per-time minima
+    of the candidates, one hit time at a time), whole and in chunks of 1 and 3 hit times."""
+    from bat_opt.candidates import evaluate, state_energy
+
+    P = default_problem()
+    x, y, _, _, angle, _ = (float(v) for v in P.flight.at(0.38))
+    Q = P.with_flight(_Held(x, y, angle))
+    times, _ = scan_times(Q)
+    per_time = []
+    for t in times:
+        st = evaluate(Q, [t])
+        idx = np.nonzero(st.feasible)[0]
+        per_time.append(float(np.min(state_energy(Q, st, idx))) if len(idx) else np.inf)
+    per_time = np.array(per_time)
+    ties = np.flatnonzero(per_time == per_time.min())
+    assert len(ties) > 10 and ties[0] > 0
+    first = float(times[ties[0]])
+    whole = solve(Q, "discretised-min-energy")
+    assert whole.ok and whole.t_hit == pytest.approx(first, abs=1e-12) and whole.energy == per_time.min()
+    for per_chunk in (1, 3):
+        monkeypatch.setattr(candidates, "MAX_CHUNK_CONTACTS", per_chunk * contacts_per_time(Q))
+        chunked = solve(Q, "discretised-min-energy")
+        assert _fields(chunked) == _fields(whole), per_chunk
