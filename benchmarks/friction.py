@@ -21,6 +21,7 @@ from __future__ import annotations
 import argparse
 import math
 import os
+import re
 import sys
 import time
 from pathlib import Path
@@ -154,25 +155,51 @@ def closed_loop(throws, workers, figure, seed=0):
         curve[(label, mu_true, "knows mu" if assumed == mu_true else "assumes 0")] = point
         print(f"{label} mu_true {mu_true} assumed {assumed}: {time.perf_counter() - t0:.0f} s", file=sys.stderr)
     if figure:
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
-        fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
-        for who, style in (("assumes 0", "o--"), ("knows mu", "s-")):
-            pts = sorted((m, v) for (lab, m, w), v in curve.items() if lab == "ball" and (w == who or m == 0.0))
-            m = [p[0] for p in pts]
-            y = np.array([p[1][0] for p in pts]) * 100
-            err = np.array([[p[1][0] - p[1][1], p[1][2] - p[1][0]] for p in pts]).T * 100
-            ax.errorbar(m, y, yerr=err, fmt=style, capsize=3, label=f"planner {who}")
-        ax.set_xlabel("truth's friction coefficient mu_true")
-        ax.set_ylabel("success of planned throws [%] (95 % Wilson interval)")
-        ax.set_title(f"Ping-pong ball, plan-once, {throws} throws per point")
-        ax.set_ylim(0, 105)
-        ax.grid(alpha=0.3)
-        ax.legend()
-        fig.tight_layout()
-        fig.savefig(figure)
-        print(f"\nfigure: {figure}")
+        plot_curve(curve, throws, figure)
+
+
+def curve_from_table(text: str) -> tuple[dict, int]:
+    """Part 2's points, {(object, mu_true, "knows mu" | "assumes 0"): (rate, lo, hi)}, and the throws
+    a row, read back from a table this script printed (the README's copy, say): the figure can be
+    redrawn without re-running the 500-throw rows."""
+    from bat_opt.sim.closed_loop import wilson
+
+    curve, throws = {}, 0
+    for line in text.splitlines():
+        m = re.match(r"\| (\w+) \| ([\d.]+) \| ([\d.]+) \| (\d+)/(\d+) \([^)]*\) \| (\d+)/(\d+) = ", line)
+        if not m:
+            continue
+        label, mu_true, assumed = m[1], float(m[2]), float(m[3])
+        throws, k, n = int(m[5]), int(m[6]), int(m[7])
+        lo, hi = wilson(k, n)
+        curve[(label, mu_true, "knows mu" if assumed == mu_true else "assumes 0")] = (k / n, lo, hi)
+    if not curve:
+        raise SystemExit("no Part 2 rows (| object | mu_true | planner assumes | planned | success ...) in the table")
+    return curve, throws
+
+
+def plot_curve(curve: dict, throws: int, figure) -> None:
+    """The ball's success of planned throws against mu_true, one line per planner assumption."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, ax = plt.subplots(figsize=(6.4, 4.2), dpi=120)
+    for who, style in (("assumes 0", "o--"), ("knows mu", "s-")):
+        pts = sorted((m, v) for (lab, m, w), v in curve.items() if lab == "ball" and (w == who or m == 0.0))
+        m = [p[0] for p in pts]
+        y = np.array([p[1][0] for p in pts]) * 100
+        # (at 100 % the interval's upper end can round to just below the rate: no negative bar)
+        err = np.maximum(np.array([[p[1][0] - p[1][1], p[1][2] - p[1][0]] for p in pts]).T * 100, 0.0)
+        ax.errorbar(m, y, yerr=err, fmt=style, capsize=3, label=f"planner {who}")
+    ax.set_xlabel("truth's friction coefficient mu_true")
+    ax.set_ylabel("success of planned throws [%] (95 % Wilson interval)")
+    ax.set_title(f"Ping-pong ball, plan-once, {throws} throws per point")
+    ax.set_ylim(0, 105)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(figure)
+    print(f"\nfigure: {figure}")
 
 
 def main(argv=None):
@@ -182,7 +209,13 @@ def main(argv=None):
     ap.add_argument("--only-closed-loop", action="store_true", help="run Part 2 only")
     ap.add_argument("--throws", type=int, default=4 if QUICK else 500)
     ap.add_argument("--figure", default=None, help="PNG of the ball's success against mu_true (Part 2)")
+    ap.add_argument("--figure-from", type=Path, default=None, metavar="TABLE.md",
+                    help="redraw --figure from a Part 2 table this script printed (the README, say), no run")
     args = ap.parse_args(argv)
+    if args.figure_from:
+        curve, throws = curve_from_table(args.figure_from.read_text())
+        plot_curve(curve, throws, args.figure or "friction_success.png")
+        return 0
     if not args.only_closed_loop:
         planning(args.workers)
     if args.closed_loop or args.only_closed_loop:

@@ -40,3 +40,31 @@ def test_every_commented_key_line_is_valid_toml():
         m = re.match(r"# (\w+ = .*)$", line)
         if m:
             tomllib.loads(m.group(1))
+
+
+def test_ci_runs_the_quick_start_exactly():
+    """The README's two quick-start commands are lines of `.ci/run` (there with `--quiet`, the one
+    difference allowed), and both install with the lock. Bug caught: a quick start that drifts
+    from what CI proves (a new user's first command untested), or a lock the README forgets."""
+    block = re.search(r"## Quick start.*?```sh\n(.*?)```", README, re.S).group(1).strip().splitlines()
+    ci = (ROOT / ".ci" / "run").read_text().replace(" --quiet", "").splitlines()
+    assert len(block) == 2
+    for command in block:
+        assert command in ci, command
+    assert "-c constraints.txt '.[test]'" in block[0]
+    assert (ROOT / "constraints.txt").exists()
+
+
+def test_the_lock_pins_every_dependency():
+    """constraints.txt pins, with ==, every package pyproject.toml asks for, in the base install and
+    in every extra. Bug caught: a dependency added to pyproject.toml without re-locking (the quick
+    start would then install whatever is newest, and the README's numbers would not reproduce)."""
+    import tomllib
+
+    project = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]
+    wanted = list(project["dependencies"]) + [r for rs in project["optional-dependencies"].values() for r in rs]
+    norm = lambda name: re.sub(r"[-_.]+", "-", name).lower()   # noqa: E731  (PEP 503)
+    pinned = {norm(m[1]) for m in re.finditer(r"^([A-Za-z0-9_.\-]+)==\S+$", (ROOT / "constraints.txt").read_text(), re.M)}
+    names = {norm(re.match(r"[A-Za-z0-9_.\-]+", r).group(0)) for r in wanted}
+    names.discard("bat-opt")          # the extras' own reference to the project ("bat_opt[all]")
+    assert names and names <= pinned, sorted(names - pinned)
