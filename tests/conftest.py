@@ -1,7 +1,14 @@
 """Shared fixtures and helpers of the test suite."""
 
 import contextlib
+import fcntl
 import io
+import os
+import select
+import struct
+import subprocess
+import sys
+import termios
 from pathlib import Path
 
 import pytest
@@ -84,3 +91,33 @@ def assert_png_drawn(path, min_width=400, min_height=300):
     drawn = 1.0 - counts.max() / code.size
     assert drawn >= 0.01, f"{path}: only {100 * drawn:.2f} % of the pixels differ from the background"
     return img
+
+
+def run_on_terminal(argv, stdout=subprocess.DEVNULL, on_output=None, **popen):
+    """``python -m bat_opt ARGV`` with standard error on a pseudo-terminal of 100 columns (tqdm draws
+    its bar there), read until the process closes it or ends; ``on_output(seen, process)`` is called
+    after each read with everything read so far. Returns (the process, after wait; the bytes)."""
+    import pty
+
+    master, slave = pty.openpty()
+    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))
+    p = subprocess.Popen([sys.executable, "-m", "bat_opt", *map(str, argv)], stdout=stdout, stderr=slave, **popen)
+    os.close(slave)
+    seen = b""
+    while True:
+        ready, _, _ = select.select([master], [], [], 0.2)
+        if ready:
+            try:
+                data = os.read(master, 4096)
+            except OSError:
+                break
+            if not data:
+                break
+            seen += data
+            if on_output is not None:
+                on_output(seen, p)
+        elif p.poll() is not None:
+            break
+    p.wait()
+    os.close(master)
+    return p, seen

@@ -8,19 +8,12 @@ Bugs caught: an 11-frame KeyboardInterrupt traceback (one worker) or a traceback
 process and Dask comm (two workers); the throws done thrown away; worker processes left running
 after the command exits; a summary that does not say it is partial."""
 
-import fcntl
 import json
 import os
 import re
-import select
 import signal
-import struct
-import subprocess
-import sys
-import termios
 
-import pytest
-
+from conftest import run_on_terminal
 
 BAR = re.compile(r"(\d+)/(\d+) \[")
 
@@ -30,38 +23,21 @@ def _interrupt_after_first_task(argv, tmp_path):
     and standard output in a file, in a process group of its own; send SIGINT to the group once
     the bar shows a task done. Returns (exit code, stdout, stderr as the terminal shows it,
     the tasks done when Ctrl-C was sent, the process group)."""
-    import pty
+    state = {}
 
-    master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))   # 100 columns: tqdm draws its bar
+    def on_output(seen, p):
+        if "done" not in state:
+            counts = [int(k) for k, _ in BAR.findall(seen.decode(errors="replace"))]
+            if counts and max(counts) >= 1:
+                state["done"] = max(counts)
+                os.killpg(p.pid, signal.SIGINT)
+
     out_path = tmp_path / "stdout"
     with open(out_path, "wb") as out:
-        p = subprocess.Popen([sys.executable, "-m", "bat_opt", *map(str, argv)], stdout=out, stderr=slave,
-                             start_new_session=True,
-                             # a shell that runs the tests in the background ignores SIGINT; a terminal does not
-                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
-    os.close(slave)
-    seen, sent, done = b"", False, None
-    while True:
-        ready, _, _ = select.select([master], [], [], 0.2)
-        if ready:
-            try:
-                data = os.read(master, 4096)
-            except OSError:
-                break
-            if not data:
-                break
-            seen += data
-            if not sent:
-                counts = [int(k) for k, _ in BAR.findall(seen.decode(errors="replace"))]
-                if counts and max(counts) >= 1:
-                    done = max(counts)
-                    os.killpg(p.pid, signal.SIGINT)
-                    sent = True
-        elif p.poll() is not None:
-            break
-    p.wait()
-    os.close(master)
+        p, seen = run_on_terminal(argv, stdout=out, on_output=on_output, start_new_session=True,
+                                  # a shell that runs the tests in the background ignores SIGINT; a terminal does not
+                                  preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    sent, done = "done" in state, state.get("done")
     assert sent, "the run ended before its progress bar showed a task done"
     return p.returncode, out_path.read_text(), seen.decode(errors="replace"), done, p.pid
 

@@ -3,20 +3,14 @@ progress bar when standard error is a terminal, and a run whose standard error i
 shows none, unless --progress asks for it: then plain lines every few seconds, not a bar. Catches:
 a bar forced on pipes and logs, or long runs that show nothing."""
 
-import fcntl
 import io
-import os
-import pty
 import re
-import select
-import struct
 import subprocess
 import sys
-import termios
 
 import pytest
 
-from conftest import EXAMPLES
+from conftest import EXAMPLES, run_on_terminal
 
 SLOW = (EXAMPLES / "fig5_6_ellipse.toml").read_text() + """
 [planner]
@@ -27,25 +21,7 @@ policy = "min-energy"
 
 
 def _run_with_terminal_stderr(argv):
-    master, slave = pty.openpty()
-    fcntl.ioctl(slave, termios.TIOCSWINSZ, struct.pack("HHHH", 24, 100, 0, 0))   # a terminal of 100 columns
-    p = subprocess.Popen([sys.executable, "-m", "bat_opt", *argv], stdout=subprocess.DEVNULL, stderr=slave)
-    os.close(slave)
-    out = b""
-    while True:
-        ready, _, _ = select.select([master], [], [], 0.2)
-        if ready:
-            try:
-                data = os.read(master, 4096)
-            except OSError:
-                break
-            if not data:
-                break
-            out += data
-        elif p.poll() is not None:
-            break
-    p.wait()
-    os.close(master)
+    p, out = run_on_terminal(argv)
     return p.returncode, out.decode(errors="replace")
 
 
