@@ -272,7 +272,8 @@ def mujoco_arm(call: ArmCall) -> ArmResult:
     """The arm in MuJoCo (bat_opt.sim.mujoco_arm, docs/truth.md "The arm in MuJoCo"): the WAM's
     500 Hz joint controller, with its realistic settings (damping, armature, latency, the filter),
     tracks the commanded swing from rest at its start; the bat state is MuJoCo's at the instant its
-    bat first touches the true object's outline (or, untouched, at the commanded hit time)."""
+    bat first touches the true object's outline (or, untouched, at the control tick nearest the
+    commanded hit time, with that tick's time)."""
     from bat_opt.sim import mujoco_arm as M     # MuJoCo loads only for this truth
 
     P = call.problem
@@ -281,9 +282,11 @@ def mujoco_arm(call: ArmCall) -> ArmResult:
                       until=call.t_hit + MUJOCO_AFTER, theta2_range=P.theta2_limits, gravity=P.model.gravity)
     if hit.touched:
         return ArmResult(float(hit.t_hit), tuple(map(float, hit.theta)), tuple(map(float, hit.theta_dot)))
+    # untouched: the state at the control tick nearest the commanded hit, stamped with that
+    # tick's time (the object's state is then taken there too), not with the hit time
     tr = hit.tracking
     j = int(np.argmin(np.abs(np.asarray(tr.t) - call.t_hit)))
-    return ArmResult(call.t_hit, tuple(map(float, tr.theta[j])), tuple(map(float, tr.theta_dot[j])))
+    return ArmResult(float(tr.t[j]), tuple(map(float, tr.theta[j])), tuple(map(float, tr.theta_dot[j])))
 
 
 #: the arm truths by the [sim] arm name: (execute, the miss source its errors are called).

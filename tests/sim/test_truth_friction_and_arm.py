@@ -90,3 +90,33 @@ def test_the_mujoco_arm_s_command_stream_cruises_past_the_hit():
     np.testing.assert_allclose(st.dq[after], np.tile([0.6, -1.0], (after.sum(), 1)), rtol=0, atol=1e-15)
     np.testing.assert_array_equal(st.ddq[after], 0.0)
     np.testing.assert_allclose(st.ddq[before], np.tile([2.0, 0.0], (before.sum(), 1)), rtol=0, atol=0)
+
+
+def test_an_untouched_mujoco_arm_reports_the_tick_nearest_the_hit_with_its_time(ball):
+    """The MuJoCo arm tracking a swing while the object flies far from the bat (never touched):
+    the result is the tracked state at the control tick nearest the commanded hit (0.3011 s: the
+    tick at 0.302 s, 0.9 ms away; 500 Hz ticks from the swing's start at 0), stamped with that
+    tick's time, as an independent run of the same tracking records it there. Bug caught: a
+    state read a tick early or late, a tick's state stamped with the hit time (the object is then
+    taken 1 ms away from where the arm was: 3 mm at these speeds)."""
+    from bat_opt.model.drag import DragFlight
+    from bat_opt.sim import mujoco_arm as M
+    from bat_opt.sim.truth import MUJOCO_AFTER, ArmCall, _Stream, mujoco_arm
+
+    class Swing:
+        start, end = 0.0, 0.3011
+
+        @staticmethod
+        def sample(t):
+            t = np.asarray(t, dtype=float)
+            return (np.column_stack([0.2 + t * t, 1.5 - t]), np.column_stack([2 * t, -np.ones_like(t)]),
+                    np.column_stack([np.full_like(t, 2.0), np.zeros_like(t)]))
+
+    far = DragFlight((20.0, 20.0, 0.0, 0.0, 0.0, 0.0), ball.object.mass, None, 0.0)
+    t_hit = 0.3011
+    res = mujoco_arm(ArmCall(ball, Swing, t_hit, ((0.29, 1.1989), (0.6022, -1.0)), far, None, None))
+    assert res.t == pytest.approx(0.302, abs=1e-12)
+    tr = M.track(ball.arm, _Stream(Swing, t_hit), M.Settings.realistic(), until=t_hit + MUJOCO_AFTER,
+                 theta2_range=ball.theta2_limits, gravity=ball.model.gravity)
+    k = int(np.flatnonzero(np.isclose(tr.t, 0.302, rtol=0, atol=1e-12))[0])
+    assert res.theta == tuple(tr.theta[k]) and res.theta_dot == tuple(tr.theta_dot[k])
