@@ -492,3 +492,31 @@ def test_the_initial_fit_is_tested_with_its_own_degrees_of_freedom():
         for k in range(4):
             ekf.step(t[k], (x[k] + c * w[k], y[k], a[k]))
         assert ekf.initialised is want, factor
+
+
+def test_convergence_takes_the_worst_direction_and_compares_stds_with_stds():
+    """The criterion on covariances set directly (a camera with independent axis noise never
+    makes strongly correlated ones), against the 20 mm/s and 0.3 rad/s defaults: velocity
+    variances 2.5e-4 on each axis (16 mm/s) uncorrelated pass, correlated 0.9 they do not (the
+    worst direction's variance 1.9 x 2.5e-4: 22 mm/s), while 1.5e-4 correlated 0.9 (17 mm/s) passes;
+    a spin variance of 0.15 (0.39 rad/s) fails, though 0.15 < 0.3, and 0.08 (0.28 rad/s) passes.
+    Bug caught: the worst direction replaced by the larger axis variance (a correlated estimate
+    passed as converged), a variance compared with a standard deviation."""
+    fl = flight()
+    ekf = noisy_filter()
+    run(ekf, NOISY.frames(fl, 0.0, 0.3, np.random.default_rng(3)))
+    assert ekf.converged()
+    P0 = ekf.covariance
+    for var, rho, want in ((1.5e-4, 0.9, True), (2.5e-4, 0.9, False), (2.5e-4, 0.0, True)):
+        P = P0.copy()
+        P[2, 2] = P[3, 3] = var
+        P[2, 3] = P[3, 2] = rho * var
+        ekf._P = P                                    # noqa: SLF001 (the state, set for the test)
+        assert ekf.converged() is want, (var, rho)
+    P = P0.copy()
+    P[5, 5] = 0.15
+    ekf._P = P                                        # noqa: SLF001
+    assert not ekf.converged()
+    P[5, 5] = 0.08
+    ekf._P = P                                        # noqa: SLF001
+    assert ekf.converged()

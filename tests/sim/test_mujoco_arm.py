@@ -579,3 +579,16 @@ def test_benchmark_runs_in_quick_mode():
     assert r.returncode == 0, r.stderr[-3000:]
     assert "| problem | truth | touched |" in r.stdout
     assert "CPU per simulated second" in r.stdout
+
+
+def test_an_impulse_on_the_arm_adds_its_rate_change():
+    """change_velocity(delta) (the impact's qdot+ - qdot-) adds delta to MuJoCo's joint rates and
+    leaves the pose: read back through state(). Bug caught: the change subtracted (the arm sped
+    up by an impact that should slow it), or applied to the pose."""
+    sim = M.ArmSimulator(ARM, M.Settings.ideal())
+    sim.reset((0.3, 1.5), (1.0, -2.0))
+    before = sim.state()
+    sim.change_velocity((0.25, -0.5))
+    after = sim.state()
+    assert after.theta == before.theta
+    np.testing.assert_allclose(after.theta_dot, (1.25, -2.5), rtol=0, atol=1e-15)

@@ -301,3 +301,67 @@ def test_a_touch_beyond_the_bat_s_tip_at_the_commanded_time_is_no_hit(default_pl
     assert not out.touched and "off the bat" in out.reason, out.reason
     static = bat_truth(P, s0, plan.theta, plan.theta_dot, contact="static")
     assert not static.touched and "off the bat" in static.reason
+
+
+def test_frame_times_include_an_end_that_falls_on_a_frame():
+    """For every end k / 150 s (k = 1 .. 400, each computed in floating point, some of them a hair
+    below k frames when multiplied back by the rate) the camera gives k + 1 frames from 0 to that
+    end, the last at it. Bug caught: frame_times counting floor(t_end * rate) without the guard,
+    which loses the last frame wherever k / 150 * 150 rounds below k."""
+    cam = Camera()
+    below = [k for k in range(1, 401) if k / 150.0 * 150.0 < k]
+    assert below                             # the guard is needed for some ends
+    for k in range(1, 401):
+        t = cam.frame_times(0.0, k / 150.0)
+        assert len(t) == k + 1 and t[-1] == pytest.approx(k / 150.0, abs=1e-12), k
+
+
+def test_a_mistimed_hit_with_drag_starts_from_where_the_dragged_flight_is_at_the_contact():
+    """Fig. 8a's ball 3 ms late with drag: the object's position at the contact bat_truth reports
+    is the dragged flight's from the late state over the contact time (DragFlight, solve_ivp at
+    rtol 1e-10; the sweep's one RK4 step from its grid leaves ~1e-12 m), and the velocities after
+    the impact are the hand-worked impact's there. Bug caught: the sweep's contact state stepped
+    from its grid node by the wrong interval (with drag only: a drag-free flight is closed form)."""
+    P = load_problem(EXAMPLES / "fig8a_pingpong.toml")
+    plan = discretised.plan(P)
+    drag = drag_for(P.object.shape, P.object.mass)
+    late = tuple(float(v) for v in P.flight.at(plan.t_hit - 0.003))
+    out = bat_truth(P, late, plan.theta, plan.theta_dot, drag=drag)
+    assert out.touched and 0.0 < out.contact_time < 0.003
+    at = DragFlight(late, P.object.mass, drag, P.model.gravity).states(out.contact_time)
+    np.testing.assert_allclose(out.state_after[:2], at[:2], rtol=0, atol=1e-9)
+    th = tuple(plan.theta[i] + plan.theta_dot[i] * out.contact_time for i in range(2))
+    V, w2, _ = _hand_hit(P, at, th, plan.theta_dot)
+    np.testing.assert_allclose(out.state_after[2:4], V, rtol=1e-6, atol=0)
+
+
+def test_a_bat_that_reaches_the_object_but_does_not_push_it_is_no_hit(default_plan):
+    """At the plan's hit the object touches the bat (gap 0) but moves away from it 1 m/s faster
+    than the bat's contact point along the normal: v_n > 0, the impulse (8) is 0, and that is no
+    hit ("does not push"). Bug caught: a zero impulse taken for a hit (the object flies on
+    untouched and is reported batted)."""
+    P, plan = default_plan
+    s = np.array([float(v) for v in P.flight.at(plan.t_hit)])
+    ref = resimulate(P, plan.t_hit, plan.theta, plan.theta_dot)
+    assert ref.v_n < 0 and abs(ref.gap) < 1e-9
+    # v_n = n . (v_o + omega x r - v_b): moving the object's velocity by (1 - v_n) n makes it +1 m/s
+    s[2:4] -= (ref.v_n - 1.0) * np.array(ref.contact_normal)
+    out = bat_truth(P, s, plan.theta, plan.theta_dot)
+    assert not out.touched and "does not push" in out.reason, out.reason
+
+
+def test_hand_throws_at_the_edge_of_reach_keep_their_through_points_inside_it():
+    """The default problem hit at 0.26 s, where its throw is 1.03 m from J1: the disc of through-
+    points (0.15 m) reaches past the limit reach - margin = 1.065 m, yet all 40 throws pass through
+    points inside it, and their flights come no further than it from J1. Bug caught: the reach
+    test on the through-point dropped (throws the arm cannot reach, planned as misses; the
+    examples' hit points lie too deep inside the reach for the disc to cross it)."""
+    P = bat_opt.default_problem().with_task(hit_time=0.26)
+    sp = world.ThrowSpread()
+    limit = P.arm.reach - sp.reach_margin
+    hx, hy = world.nominal_hit_point(P)
+    assert math.hypot(hx, hy) + sp.through_radius > limit + 0.1
+    for h in random_hand_throws(5, 40, P):
+        assert math.hypot(*h.through) <= limit
+        _, d = closest_approach_to(h.state0, (0.0, 0.0), h.mass, h.drag, h.g)
+        assert d <= limit + 1e-9
