@@ -45,11 +45,6 @@ class Status(enum.Enum):
         return self is Status.OK
 
 
-#: the order in which the discretised planner's conditions remove candidates
-STAGES = (Status.OUT_OF_REACH, Status.UNREACHABLE, Status.TASK_CONDITION, Status.JOINT_RANGE,
-          Status.NO_FEASIBLE_VELOCITY, Status.FOLLOW_THROUGH)
-
-
 def json_value(v):
     """``v`` for JSON: non-finite floats become None (null), numpy scalars Python numbers,
     tuples lists, recursively through lists, tuples and dicts."""
