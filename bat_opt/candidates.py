@@ -59,9 +59,10 @@ def removed_summary(removed: dict) -> str:
     return ", ".join(f"{name}: {int(v)} {CONDITIONS[name][0]}" for name, v in removed.items() if int(v))
 
 
-@dataclass
+@dataclass(kw_only=True)
 class States:
-    """Every candidate state that survived to the velocity step, flattened, at hit times t."""
+    """Every candidate state that survived to the velocity step, flattened, at hit times t (built
+    by keyword: 26 arrays of the same length are too easy to pass in the wrong order)."""
 
     times: np.ndarray           # (T,) the hit times evaluated
     removed: dict               # condition -> (T,) counts
@@ -174,9 +175,10 @@ def evaluate(problem: Problem, times, branches=None, velocities: bool = True) ->
             stops = (e1 >= lo1) & (e1 <= hi1) & (e2 >= lo2) & (e2 <= hi2)
         _count(removed, "follow-through leaves Theta", np.isfinite(xd) & ~stops, sti, T)
         xd = np.where(stops, xd, np.nan)
-    states = States(times, removed, K, sti, bidx, cj, rj, spx, spy, snx, sny, srx, sry, ss, th1, th2, a,
-                    sc, stf, v_bn, lam1, lam2, xd, ea, eb, ec)
-    return states
+    return States(times=times, removed=removed, contacts=K, ti=sti, branch=bidx, config=cj, root=rj,
+                  px=spx, py=spy, nx=snx, ny=sny, rx=srx, ry=sry, s=ss, theta1=th1, theta2=th2, a=a,
+                  c=sc, flight_time=stf, v_bn=v_bn, lam1=lam1, lam2=lam2, theta1_dot=xd, eta_a=ea, eta_b=eb,
+                  eta_c=ec)
 
 
 def _velocity_step(P, th1, th2, lam1, lam2, budget):
@@ -418,8 +420,10 @@ def _evaluate_frictional(P, times, branches, velocities, removed, flight, contac
     if velocities:
         _count(removed, "(26), (31), Omega: no theta1_dot", ~np.isfinite(xd), sti, T)
     mi = m[i]
-    return States(times, removed, rx.shape[-1], sti, bidx[i], cj[i], root, cpx[mi], cpy[mi], cnx[mi], cny[mi],
-                  crx[mi], cry[mi], cs[mi], sth1, sth2, sa, c, stf, v_bn, lam1, lam2, xd, ea, eb, ec, mode)
+    return States(times=times, removed=removed, contacts=rx.shape[-1], ti=sti, branch=bidx[i], config=cj[i],
+                  root=root, px=cpx[mi], py=cpy[mi], nx=cnx[mi], ny=cny[mi], rx=crx[mi], ry=cry[mi], s=cs[mi],
+                  theta1=sth1, theta2=sth2, a=sa, c=c, flight_time=stf, v_bn=v_bn, lam1=lam1, lam2=lam2,
+                  theta1_dot=xd, eta_a=ea, eta_b=eb, eta_c=ec, mode=mode)
 
 
 def miss_numbers(problem: Problem, shape_params) -> list:
