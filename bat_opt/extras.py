@@ -22,6 +22,8 @@ import importlib
 import importlib.util
 from types import ModuleType
 
+from bat_opt.errors import BatOptError
+
 #: the import name of each optional package -> (the extra that installs it, its PyPI name)
 EXTRAS: dict[str, tuple[str, str]] = {
     "mujoco": ("sim", "mujoco"),
@@ -31,7 +33,7 @@ EXTRAS: dict[str, tuple[str, str]] = {
 }
 
 
-class MissingExtra(ImportError):
+class MissingExtra(BatOptError, ImportError):
     """An optional package a command needs is not installed; the message names the package, what
     needs it and the extra that installs it."""
 

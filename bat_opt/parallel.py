@@ -28,6 +28,7 @@ from typing import Callable, Sequence
 
 from tqdm import tqdm
 
+from bat_opt.errors import BatOptError
 from bat_opt.extras import require
 
 SCHEDULER_LOCAL = "local"
@@ -45,7 +46,7 @@ PROGRESS_INTERVAL = 5.0
 CLUSTER_LOGGERS = ("distributed", "tornado", "asyncio")
 
 
-class SchedulerError(RuntimeError):
+class SchedulerError(BatOptError, RuntimeError):
     """The scheduler could not be reached or started; the message says which and why."""
 
 

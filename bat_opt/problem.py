@@ -15,6 +15,7 @@ from dataclasses import dataclass, field, fields, replace
 from importlib import resources
 from pathlib import Path
 
+from bat_opt.errors import BatOptError
 from bat_opt.model.arm import ENERGY_MODELS, Arm
 from bat_opt.model.constants import GRAVITY
 from bat_opt.model.flight import Flight, FreeFlight, reach_window
@@ -23,7 +24,7 @@ from bat_opt.model.shapes import SHAPES, Shape, ShapeError
 from bat_opt.model.swing import swing_budget
 
 
-class ProblemError(ValueError):
+class ProblemError(BatOptError, ValueError):
     """Invalid problem input; the message names the key, the value and what is allowed."""
 
 

@@ -79,8 +79,11 @@ def _layer(module: str) -> str:
     return parts[1]
 
 
-#: layer -> the layers it may import (docs/architecture.md)
+#: the layers every layer may import (the bottom: they import nothing of bat_opt)
+EVERYWHERE = {"errors"}
+#: layer -> the layers it may import (docs/architecture.md), besides EVERYWHERE
 ALLOWED = {
+    "errors": set(),
     "model": {"model"},
     "extras": set(),
     "parallel": {"extras"},
@@ -104,7 +107,7 @@ ALLOWED = {
 
 
 def _allowed(src: str, dst: str) -> bool:
-    rule = ALLOWED[_layer(src)]
+    rule = ALLOWED[_layer(src)] | EVERYWHERE
     return _layer(dst) in rule or any(dst == f"bat_opt.{r}" or dst.startswith(f"bat_opt.{r}.") for r in rule)
 
 
@@ -146,6 +149,8 @@ def test_the_checker_sees_a_violation(tmp_path):
     assert not _allowed("bat_opt.planners.discretised", "bat_opt.trajectory.commands")
     assert not _allowed("formulations._nlp", "bat_opt.planners.discretised")
     assert _allowed("formulations._nlp", "bat_opt.model.arm")
+    assert _allowed("bat_opt.model.arm", "bat_opt.errors")
+    assert not _allowed("bat_opt.errors", "bat_opt.model.arm")
 
 
 if __name__ == "__main__":

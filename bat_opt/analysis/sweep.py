@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bat_opt.errors import BatOptError
 from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
 from bat_opt.problem import ProblemError, problem_from_dict, toml_value
 from bat_opt.sim.closed_loop import Z95, LoopSettings, summarize, throw_task, wilson  # noqa: F401 (Z95, wilson: re-exported)
@@ -30,7 +31,7 @@ MAX_COMBINATIONS = 1000
 MAX_VALUES = 100
 
 
-class SweepError(ValueError):
+class SweepError(BatOptError, ValueError):
     """An invalid --param specification; the message names it and what is allowed."""
 
 

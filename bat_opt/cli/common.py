@@ -14,6 +14,7 @@ import tempfile
 from dataclasses import replace
 from pathlib import Path
 
+from bat_opt.errors import BatOptError
 from bat_opt.model.arm import ENERGY_MODELS
 from bat_opt.model.impact import IMPACT_MODELS
 from bat_opt.parallel import MAX_WORKERS, PROGRESS_ALWAYS, PROGRESS_INTERVAL, SCHEDULER_LOCAL, check_scheduler
@@ -58,7 +59,7 @@ MAX_PLOT_TIMES = 200       #: poses --plot-times COUNT
 MAX_SEED = 2**63 - 1       #: --seed
 
 
-class UsageError(Exception):
+class UsageError(BatOptError):
     """A usage error of the command line: the message names the option, the value and what is allowed."""
 
 

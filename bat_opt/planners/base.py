@@ -13,11 +13,13 @@ import dataclasses
 from importlib.metadata import entry_points
 from typing import ClassVar, Protocol, runtime_checkable
 
+from bat_opt.errors import BatOptError
+
 #: the entry-point group that names planners defined outside bat_opt
 ENTRY_POINTS = "bat_opt.planners"
 
 
-class PlannerError(ValueError):
+class PlannerError(BatOptError, ValueError):
     """An unknown planner or an invalid planner option; the message names it and what is allowed."""
 
 

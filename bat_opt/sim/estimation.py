@@ -57,6 +57,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from bat_opt.errors import BatOptError
 from bat_opt.model.constants import GRAVITY
 from bat_opt.model.drag import drag_acceleration, drag_for, drag_k, matmul2 as _mm, rk4_step
 
@@ -164,7 +165,7 @@ def chi2_quantile(p: float, dof: int) -> float:
 # Configuration and results
 # --------------------------------------------------------------------------------------------
 
-class EstimationError(ValueError):
+class EstimationError(BatOptError, ValueError):
     """An invalid filter configuration or query (the message names the field and the range)."""
 
 

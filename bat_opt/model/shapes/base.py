@@ -9,8 +9,10 @@ from __future__ import annotations
 
 from typing import ClassVar, Protocol, runtime_checkable
 
+from bat_opt.errors import BatOptError
 
-class ShapeError(ValueError):
+
+class ShapeError(BatOptError, ValueError):
     """A shape's parameters are invalid: ``key`` names the parameter, the message says why."""
 
     def __init__(self, key: str, why: str):
