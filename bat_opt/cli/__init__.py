@@ -16,12 +16,9 @@ import numpy as np
 
 from bat_opt import __version__
 from bat_opt.cli import compare, export, poses, simulate, solve, sweep
-from bat_opt.cli.common import (EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Parser, UsageError, exit_codes,
-                                interrupted_line)
-from bat_opt.extras import MissingExtra
+from bat_opt.cli.common import EXIT_INTERRUPTED, EXIT_OK, EXIT_USAGE, Parser, exit_codes, interrupted_line
+from bat_opt.errors import BatOptError
 from bat_opt.parallel import Interrupted, SchedulerError
-from bat_opt.planners import PlannerError
-from bat_opt.problem import ProblemError
 
 #: the subcommands, in the order --help lists them
 COMMANDS = (solve, poses, compare, export, simulate, sweep)
@@ -59,11 +56,11 @@ def main(argv=None) -> int:
             code = run(args)
             sys.stdout.flush()
         return code
-    except (ProblemError, PlannerError, UsageError, MissingExtra) as e:
-        print(f"bat-opt: error: {e}", file=sys.stderr)
-        return EXIT_USAGE
-    except SchedulerError as e:
+    except SchedulerError as e:   # its message starts at the address: name the option
         print(f"bat-opt: error: --scheduler {e}", file=sys.stderr)
+        return EXIT_USAGE
+    except BatOptError as e:   # every other error of ours (a problem, an option, a missing extra, ...)
+        print(f"bat-opt: error: {e}", file=sys.stderr)
         return EXIT_USAGE
     except BrokenPipeError:  # output piped into `head`: not an error of ours
         _silence_stdout()
