@@ -40,6 +40,22 @@ def _runs() -> dict[str, list[str]]:
             runs[f"export-{name}-{planner}"] = ["export", *extra, "--planner", planner,
                                                 "--swing-model", "jerk-limited",
                                                 "--format", "json"]
+    # the impact models, friction and the selections, which branch apart inside the planners
+    for planner in ("discretised", "nlp"):
+        for name, flags in {"paper-impact": ["--impact", "paper", "--energy", "paper"],
+                            "friction": ["--friction", "0.3"],
+                            "robust": ["--selection", "robust"],
+                            "friction-robust": ["--friction", "0.2", "--selection", "robust"]}.items():
+            for problem in ("examples/fig8a_pingpong.toml", "examples/fig8b_hexagon.toml"):
+                runs[f"solve-{Path(problem).stem}-{planner}-{name}"] = [
+                    "solve", problem, "--planner", planner, *flags, "--json"]
+    # the closed loop under both truths (same machine, same process layout: deterministic)
+    for problem in (None, "examples/fig8a_pingpong.toml", "examples/fig8b_hexagon.toml"):
+        name = "default" if problem is None else Path(problem).stem
+        extra = [] if problem is None else [problem, "--ignore-hit-time"]
+        for truth, throws in (("ideal", "6"), ("realistic", "4")):
+            runs[f"simulate-{name}-{truth}"] = ["simulate", *extra, "--truth", truth,
+                                                "--throws", throws, "--seed", "2", "--json"]
     return runs
 
 
