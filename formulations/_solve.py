@@ -29,13 +29,12 @@ from bat_opt.candidates import States, plan_cost, robust_score, state_energy, st
 from bat_opt.model.flight import FreeFlight
 from bat_opt.model.swing import timing
 from bat_opt.plan import Plan, Status
+from bat_opt.planners.base import progress_delay
 from bat_opt.verify import resimulate, verify_plan
 
 from ._nlp import PARAMETERS, SOLVER_LABELS, SOLVERS, VARIABLES, Structure, build, quiet_stdout, uncertainty_values
 
 START_STRATEGIES = ("best", "branches", "all")
-#: a progress bar over the starts appears (on a terminal only) once a solve has run this long [s]
-PROGRESS_DELAY = 2.0
 
 
 def structure(problem, free_time: bool, warm: bool = False, mode: int = -1) -> Structure:
@@ -291,7 +290,7 @@ def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0),
     best, failures, statuses = None, [], []
     loop = starts   # a bar only where there is progress to show (and no cost on one start)
     if len(starts) > 1:
-        loop = tqdm(starts, desc="starts", unit="solve", delay=PROGRESS_DELAY, disable=None, leave=False)
+        loop = tqdm(starts, desc="starts", unit="solve", delay=progress_delay(), disable=None, leave=False)
     for start in loop:
         plan, failed, status = solve_start(problem, start, free_time, planner, t_bounds, warm, solver)
         statuses.append(status)

@@ -10,13 +10,36 @@ distributions and loaded on first use, so that listing names imports nothing.
 from __future__ import annotations
 
 import dataclasses
+import math
+import os
 from importlib.metadata import entry_points
 from typing import ClassVar, Protocol, runtime_checkable
 
-from bat_opt.errors import BatOptError
+from bat_opt.errors import BatOptError, InvalidArgument
 
 #: the entry-point group that names planners defined outside bat_opt
 ENTRY_POINTS = "bat_opt.planners"
+
+
+#: a planner's progress bar (a scan's hit times, a multi-start's solves) appears, on a terminal
+#: only, once the work has run this long [s]; the environment variable BAT_OPT_PROGRESS_DELAY
+#: overrides it (0: at once)
+PROGRESS_DELAY = 2.0
+
+
+def progress_delay() -> float:
+    """The delay [s] before a planner's progress bar appears: BAT_OPT_PROGRESS_DELAY if set (a
+    number of seconds >= 0), else :data:`PROGRESS_DELAY`."""
+    raw = os.environ.get("BAT_OPT_PROGRESS_DELAY")
+    if raw is None:
+        return PROGRESS_DELAY
+    try:
+        value = float(raw)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value >= 0):
+        raise InvalidArgument(f"BAT_OPT_PROGRESS_DELAY = {raw!r}: expected a number of seconds >= 0")
+    return value
 
 
 class PlannerError(BatOptError, ValueError):

@@ -21,15 +21,13 @@ from tqdm import tqdm
 from bat_opt.candidates import (deepest_failure, evaluate, removed_summary, robust_rates, scan_times, state_energy,
                                state_plan, time_chunks)
 from bat_opt.plan import Plan, Status
-from bat_opt.planners.base import options_error, register
+from bat_opt.planners.base import options_error, progress_delay, register
 from bat_opt.problem import POLICIES, Problem
 from bat_opt.verify import verify_plan
 
 PLANNER = "discretised"
 #: hit times the earliest-time scan evaluates at once: it stops at the first chunk with a plan
 EARLIEST_CHUNK = 16
-#: a progress bar appears (on a terminal only) once a scan has run this long [s]
-PROGRESS_DELAY = 2.0
 
 
 def _reason(removed_total: dict, contacts_total: int, status: Status) -> str:
@@ -88,7 +86,7 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
     scanned = 0
     best = None    # (states, index, energy, cost, theta1_dot)
     if len(chunks) > 1:   # a bar only where there is progress to show (and no cost on one hit time)
-        chunks = tqdm(chunks, desc="hit times", unit="chunk", delay=PROGRESS_DELAY, disable=None, leave=False)
+        chunks = tqdm(chunks, desc="hit times", unit="chunk", delay=progress_delay(), disable=None, leave=False)
     for chunk in chunks:
         st = evaluate(P, chunk)
         contacts_total += st.contacts * len(chunk)

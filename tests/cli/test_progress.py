@@ -4,6 +4,7 @@ shows none, unless --progress asks for it: then plain lines every few seconds, n
 a bar forced on pipes and logs, or long runs that show nothing."""
 
 import io
+import os
 import re
 import subprocess
 import sys
@@ -20,18 +21,48 @@ policy = "min-energy"
 """
 
 
-def _run_with_terminal_stderr(argv):
-    p, out = run_on_terminal(argv)
+def _run_with_terminal_stderr(argv, **env):
+    p, out = run_on_terminal(argv, env={**os.environ, **env})
     return p.returncode, out.decode(errors="replace")
 
 
 def test_a_long_scan_shows_progress_on_a_terminal_and_none_on_a_pipe(tmp_path):
+    """The bar's delay is set to 0 (BAT_OPT_PROGRESS_DELAY) so that what is tested does not depend
+    on how fast this machine scans (bug caught: on a fast machine the scan ended inside the default
+    2 s delay and the test saw no bar); the pipe gets none even so."""
     problem = tmp_path / "slow.toml"
     problem.write_text(SLOW)
-    code, err = _run_with_terminal_stderr(["solve", str(problem)])
+    code, err = _run_with_terminal_stderr(["solve", str(problem)], BAT_OPT_PROGRESS_DELAY="0")
     assert code == 0 and "hit times" in err and "chunk" in err
-    r = subprocess.run([sys.executable, "-m", "bat_opt", "solve", str(problem)], capture_output=True, text=True)
+    r = subprocess.run([sys.executable, "-m", "bat_opt", "solve", str(problem)], capture_output=True, text=True,
+                       env={**os.environ, "BAT_OPT_PROGRESS_DELAY": "0"})
     assert r.returncode == 0 and r.stderr == ""
+
+
+def test_the_progress_delay_is_the_default_unless_the_environment_sets_it(monkeypatch):
+    """The bar waits PROGRESS_DELAY (2 s) unless BAT_OPT_PROGRESS_DELAY says otherwise (bugs
+    caught: the override ignored, so the terminal test above depends on the machine's speed again;
+    a default of 0 that flashes a bar on every quick solve)."""
+    from bat_opt.planners.base import PROGRESS_DELAY, progress_delay
+    monkeypatch.delenv("BAT_OPT_PROGRESS_DELAY", raising=False)
+    assert PROGRESS_DELAY == 2.0 and progress_delay() == PROGRESS_DELAY
+    for raw, value in (("0", 0.0), ("1.5", 1.5), ("30", 30.0)):
+        monkeypatch.setenv("BAT_OPT_PROGRESS_DELAY", raw)
+        assert progress_delay() == value
+
+
+@pytest.mark.parametrize("raw", ["-1", "soon", "nan"])
+def test_a_bad_progress_delay_is_one_line_naming_it(raw, tmp_path):
+    """A bad BAT_OPT_PROGRESS_DELAY is refused with one line naming it, exit 2, no traceback
+    (bug caught: a float() ValueError traceback from inside the scan). The problem scans several
+    chunks, so the bar, and with it the delay, is asked for."""
+    problem = tmp_path / "slow.toml"
+    problem.write_text(SLOW)
+    r = subprocess.run([sys.executable, "-m", "bat_opt", "solve", str(problem)], capture_output=True, text=True,
+                       env={**os.environ, "BAT_OPT_PROGRESS_DELAY": raw})
+    assert r.returncode == 2, r.stderr
+    assert "BAT_OPT_PROGRESS_DELAY" in r.stderr and repr(raw) in r.stderr and "Traceback" not in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1, r.stderr
 
 
 # --- --progress: progress in a log too --------------------------------------------------------
