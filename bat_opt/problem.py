@@ -19,7 +19,9 @@ from bat_opt.errors import BatOptError
 from bat_opt.model.arm import ENERGY_MODELS, Arm
 from bat_opt.model.constants import GRAVITY
 from bat_opt.model.flight import Flight, FreeFlight, reach_window
-from bat_opt.model.impact import IMPACT_MODELS
+from bat_opt.model.impact_models import IMPACT_MODELS, contact_law, impact_model
+#: how a planner chooses among the feasible hit states (docs/model.md, sec. 13): the registry
+from bat_opt.model.selection import SELECTIONS
 from bat_opt.model.shapes import SHAPES, Shape, ShapeError
 from bat_opt.model.swing import swing_budget
 
@@ -29,8 +31,6 @@ class ProblemError(BatOptError, ValueError):
 
 
 POLICIES = ("earliest", "min-energy")
-#: how a planner chooses among the feasible hit states (docs/model.md, sec. 13)
-SELECTIONS = ("min-energy", "robust")
 SWING_MODELS = ("paper", "jerk-limited")
 BRANCHES = ("auto", "standard", "mirrored")
 
@@ -384,7 +384,9 @@ def _both_pos(what, hi, unit):
 
 
 def _choice(options):
-    return (lambda v: v in options, "must be one of " + ", ".join(f'"{o}"' for o in options))
+    """A check that a value is one of ``options`` (a registry: the choices, and the message naming
+    them, are read when the check runs, so a strategy registered after import is accepted)."""
+    return (lambda v: v in options, lambda v: "must be one of " + ", ".join(f'"{o}"' for o in options))
 
 
 _ANY = (lambda v: True, "")
@@ -625,13 +627,16 @@ _OBJECT_COMMON = ("shape", "mass", "inertia")
 
 
 def check_friction(problem: Problem) -> Problem:
-    """Refuse the combinations friction does not have: the printed W of the ``paper`` impact model
-    is frictionless, and the follow-through check (``brake``) takes a normal impulse only."""
+    """Refuse the combinations the problem's contact law does not support: a frictional law needs
+    an impact model with tangential terms (the printed W of the ``paper`` model has none), and the
+    follow-through check (``brake``) takes a normal impulse only (bat_opt.model.impact_models)."""
     mu = problem.task.friction
-    if mu > 0 and problem.model.impact == "paper":
-        raise ProblemError(f"task.friction = {toml_value(mu)}: the \"paper\" impact model is frictionless; "
-                           f"use model.impact = \"rigid\" with friction, or friction = 0")
-    if mu > 0 and problem.planner.brake:
+    law, model = contact_law(mu), impact_model(problem.model.impact)
+    if law.frictional and not model.frictional:
+        frictional = ", ".join(f'"{m.name}"' for m in IMPACT_MODELS.values() if m.frictional)
+        raise ProblemError(f"task.friction = {toml_value(mu)}: the \"{model.name}\" impact model is frictionless; "
+                           f"use model.impact = {frictional} with friction, or friction = 0")
+    if not law.brakes and problem.planner.brake:
         raise ProblemError(f"task.friction = {toml_value(mu)}: planner.brake (the follow-through check) is not "
                            f"available with friction yet; use friction = 0 or brake = false")
     return problem

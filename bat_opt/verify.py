@@ -1,14 +1,19 @@
 """Physics is proven, not asserted: re-simulate a plan and check every constraint.
 
 The re-simulation follows the paper's chain for the arm state alone: the bat line and its
-contact with the object's support point (Sec. III-A, (16)-(18)), the batting velocity (24),
-the impulse (8) with the problem's W (the exact rigid one of docs/model.md, sec. 5, or the
-printed one of Sec. III-C), the velocity jump (1)-(2), and the free flight (11) to the target. The checks are (14), (18), the
-ranges Theta_1, Theta_2 and the swing constraints (26)-(31).
+contact with the object's support point (Sec. III-A, (16)-(18)), the batting velocity (24), the
+impulse with the problem's W and contact law, the velocity jump (1)-(2), and the free flight (11)
+to the target. The checks are (14), (18), the ranges Theta_1, Theta_2 and the swing constraints
+(26)-(31).
 
 :func:`resimulate` starts from the arm state alone (theta, theta_dot at t_hit), finds where the
-bat touches the object from the geometry, applies the impact in the chosen model and flies the
-object freely to its closest approach to the target. :func:`check_plan` evaluates every range
+bat touches the object from the geometry, applies the impact and flies the object freely to its
+closest approach to the target. Its W and impulse are its own: :data:`REFERENCE_W` builds each
+impact model's W from matrices (the exact rigid J M^-1 J^T of docs/model.md, sec. 5, or the
+printed W of Sec. III-C), and :data:`REFERENCE_LAWS` gives each contact law's impulse (the
+paper's (8) along n without friction; with Coulomb friction, docs/model.md, sec. 12, the
+impact integrated in the normal impulse, with its mode). A registered model or law without a
+reference here is an error, never a silent default. :func:`check_plan` evaluates every range
 and swing constraint with the model's own functions (the same ones the NLPs use), and
 :func:`verify_plan` writes both into a plan, demoting it to CHECK_FAILED if a check fails.
 """
@@ -20,12 +25,14 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.model.arm import contact_jacobian_n, link_dirs, point_velocity
 from bat_opt.model.backend import cross
 from bat_opt.model.friction import MODES, NLP_MODES, frictional_impact, mode_of
 from bat_opt.model.constants import CONSTRAINT_TOL, CONTACT_TOL, SAME_CONTACT_TOL, TARGET_TOL
 from bat_opt.model.flight import closest_approach
 from bat_opt.model.impact import contact_point_velocity, impulse, object_after
+from bat_opt.model.impact_models import contact_law
 from bat_opt.plan import Plan, Status
 from bat_opt.model.swing import swing_residuals
 
@@ -49,32 +56,72 @@ class Resimulation:
     nlp_mode: int = -1            #: its case, an index into bat_opt.model.friction.NLP_MODES (-1: none)
 
 
-def _effective_W(arm, th1, th2, a, m_o, sigma_o, rx, ry, model):
-    """W [1/kg], 2x2 in world axes, built from matrices, independently of bat_opt.model.impact.nWn_arm,
-    bat_opt.model.friction.arm_inverse_mass and arm.mass_matrix.
+def _perp(v):
+    return np.array([-v[1], v[0]])
 
-    rigid: W = I/m_o + r_perp r_perp^T / sigma_o + J M^-1 J^T, with M assembled from the bodies
-    (link 1 about J1; link 2 and the bat about their centres, sigma - m d^2) and J the
-    Jacobian of the bat point at a. paper: the printed W of Sec. III-C, as a matrix.
-    """
-    perp = lambda v: np.array([-v[1], v[0]])
+
+def _rigid_reference_W(arm, th1, th2, a, W_o):
+    """W_o + J M^-1 J^T [1/kg] (2x2, world axes), W_o the object's part, with M assembled from the bodies (link 1 about J1;
+    link 2 and the bat about their centres, sigma - m d^2) and J the Jacobian of the bat point at a."""
     l1h = np.array([math.cos(th1), math.sin(th1)])
     l2h = np.array([math.cos(th1 + th2), math.sin(th1 + th2)])
+    J = np.column_stack([arm.l1 * _perp(l1h) + a * _perp(l2h), a * _perp(l2h)])
+    M = np.diag([arm.sigma1, 0.0])
+    for m, d, s in ((arm.m2, arm.d2, arm.sigma2), (arm.mb, arm.db, arm.sigmab)):
+        Jc = np.column_stack([arm.l1 * _perp(l1h) + d * _perp(l2h), d * _perp(l2h)])
+        M = M + m * Jc.T @ Jc + (s - m * d * d) * np.ones((2, 2))
+    return W_o + J @ np.linalg.solve(M, J.T)
+
+
+def _paper_reference_W(arm, th1, th2, a, W_o):
+    """The printed W of Sec. III-C, as a matrix [1/kg] (2x2, world axes), W_o the object's part."""
+    l1h = np.array([math.cos(th1), math.sin(th1)])
+    l2h = np.array([math.cos(th1 + th2), math.sin(th1 + th2)])
+    s2bar = arm.sigma2 + arm.m2 * arm.l1**2
+    sbbar = arm.sigmab + arm.mb * float(np.sum((arm.l1 * l1h + arm.db * l2h) ** 2))
+    return (W_o + arm.l1 / arm.sigma1 * np.outer(_perp(l1h), arm.l1 * _perp(l1h) + a * _perp(l2h))
+            + a * a / (s2bar + sbbar) * np.outer(_perp(l2h), _perp(l2h)))
+
+
+#: the re-simulation's own W of each impact model (bat_opt.model.impact_models), written from
+#: matrices rather than from the planner's expressions: a registered impact model without a
+#: reference here cannot be re-simulated (an error, never the paper's W by default)
+REFERENCE_W = {"rigid": _rigid_reference_W, "paper": _paper_reference_W}
+
+
+def _effective_W(arm, th1, th2, a, m_o, sigma_o, rx, ry, model):
+    """W [1/kg], 2x2 in world axes, built from matrices, independently of bat_opt.model.impact.nWn_arm,
+    bat_opt.model.friction.arm_inverse_mass and arm.mass_matrix: the object's I/m_o + r_perp
+    r_perp^T / sigma_o with the bat's part of :data:`REFERENCE_W` for ``model`` (rigid: J M^-1 J^T;
+    paper: the printed W of Sec. III-C). An unknown model is an InvalidArgument.
+    """
+    try:
+        bat = REFERENCE_W[model]
+    except (KeyError, TypeError):
+        raise InvalidArgument(f"impact model {model!r}: the re-simulation has no reference W for it "
+                              f"(it has {', '.join(REFERENCE_W)})") from None
     r = np.array([rx, ry])
-    W = np.eye(2) / m_o + np.outer(perp(r), perp(r)) / sigma_o
-    if model == "rigid":
-        J = np.column_stack([arm.l1 * perp(l1h) + a * perp(l2h), a * perp(l2h)])
-        M = np.diag([arm.sigma1, 0.0])
-        for m, d, s in ((arm.m2, arm.d2, arm.sigma2), (arm.mb, arm.db, arm.sigmab)):
-            Jc = np.column_stack([arm.l1 * perp(l1h) + d * perp(l2h), d * perp(l2h)])
-            M = M + m * Jc.T @ Jc + (s - m * d * d) * np.ones((2, 2))
-        W = W + J @ np.linalg.solve(M, J.T)
-    else:
-        s2bar = arm.sigma2 + arm.m2 * arm.l1**2
-        sbbar = arm.sigmab + arm.mb * float(np.sum((arm.l1 * l1h + arm.db * l2h) ** 2))
-        W = (W + arm.l1 / arm.sigma1 * np.outer(perp(l1h), arm.l1 * perp(l1h) + a * perp(l2h))
-             + a * a / (s2bar + sbbar) * np.outer(perp(l2h), perp(l2h)))
-    return W
+    return bat(arm, th1, th2, a, np.eye(2) / m_o + np.outer(_perp(r), _perp(r)) / sigma_o)
+
+
+def _frictionless_reference(W, n, t, v_n, v_t, mu, e):
+    """The paper's impulse (8) along n: (I_n [N s], I_t = 0, mode name, NLP mode -1)."""
+    return (impulse(v_n, float(n @ W @ n), e) if v_n < 0 else 0.0), 0.0, "frictionless", -1
+
+
+def _coulomb_reference(W, n, t, v_n, v_t, mu, e):
+    """Coulomb friction (docs/model.md, sec. 12): (I_n, I_t [N s], mode name, NLP mode)."""
+    I, I_t, code, nlp_mode = 0.0, 0.0, None, -1
+    if v_n < 0:
+        imp = frictional_impact(v_n, v_t, n @ W @ n, n @ W @ t, t @ W @ t, mu, e)
+        I, I_t, code = float(imp.p_n), float(imp.p_t), int(imp.mode)
+        if code != 1:   # the NLP mode it takes (stick from rest has none)
+            nlp_mode = NLP_MODES.index(mode_of(imp))
+    return I, I_t, (MODES[code] if code is not None else "none"), nlp_mode
+
+
+#: the re-simulation's impulse of each contact law (bat_opt.model.impact_models.CONTACT_LAWS)
+REFERENCE_LAWS = {"frictionless": _frictionless_reference, "coulomb": _coulomb_reference}
 
 
 def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
@@ -115,24 +162,20 @@ def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
     vox, voy = contact_point_velocity(Vx, Vy, w, rx, ry)
     v_n = nx * vox + ny * voy - v_bn
     W = _effective_W(arm, th1, th2, a, P.object.mass, P.object.inertia, rx, ry, P.model.impact)
-    n = np.array([nx, ny])
+    n, t = np.array([nx, ny]), np.array([-ny, nx])
     mu, e = P.task.friction, P.task.restitution
-    if mu == 0:     # the paper's frictionless impulse (8) along n
-        I = impulse(v_n, float(n @ W @ n), e) if v_n < 0 else 0.0
+    law = contact_law(mu)
+    try:
+        reference = REFERENCE_LAWS[law.name]
+    except KeyError:
+        raise InvalidArgument(f"contact law {law.name!r}: the re-simulation has no reference impulse for it "
+                              f"(it has {', '.join(REFERENCE_LAWS)})") from None
+    v_bt = float(t @ np.array(point_velocity(arm, th1, th2, *theta_dot, a)))
+    v_t = float(t @ np.array([vox, voy])) - v_bt
+    I, I_t, mode, nlp_mode = reference(W, n, t, v_n, v_t, mu, e)
+    if not law.frictional:      # along n alone, (1)
         Vx2, Vy2, w2 = object_after(Vx, Vy, w, rx, ry, nx, ny, I, P.object.mass, P.object.inertia)
-        I_t, mode, nlp_mode = 0.0, "frictionless", -1
-    else:           # Coulomb friction: the impulse has a tangential part too (docs/model.md, sec. 12)
-        t = np.array([-ny, nx])
-        v_bt = float(t @ np.array(point_velocity(arm, th1, th2, *theta_dot, a)))
-        v_t = float(t @ np.array([vox, voy])) - v_bt
-        I, I_t, code, nlp_mode = 0.0, 0.0, None, -1
-        if v_n < 0:
-            K = (n @ W @ n, n @ W @ t, t @ W @ t)
-            imp = frictional_impact(v_n, v_t, *K, mu, e)
-            I, I_t, code = float(imp.p_n), float(imp.p_t), int(imp.mode)
-            if code != 1:   # the NLP mode it takes (stick from rest has none)
-                nlp_mode = NLP_MODES.index(mode_of(imp))
-        mode = MODES[code] if code is not None else "none"
+    else:
         Px, Py = I * nx + I_t * t[0], I * ny + I_t * t[1]
         Vx2, Vy2 = Vx + Px / P.object.mass, Vy + Py / P.object.mass
         w2 = w + cross(rx, ry, Px, Py) / P.object.inertia

@@ -25,7 +25,10 @@ import numpy as np
 
 from tqdm import tqdm
 
-from bat_opt.candidates import States, plan_cost, robust_score, state_energy, state_plan, state_squared_miss
+from bat_opt.errors import InvalidArgument
+from bat_opt.candidates import States, plan_cost, start_cost, state_energy, state_plan
+from bat_opt.model.impact_models import contact_law
+from bat_opt.model.selection import selection
 from bat_opt.model.flight import FreeFlight
 from bat_opt.model.swing import timing
 from bat_opt.plan import Plan, Status
@@ -40,9 +43,10 @@ START_STRATEGIES = ("best", "branches", "all")
 def structure(problem, free_time: bool, warm: bool = False, mode: int = -1) -> Structure:
     """What the solver for ``problem`` is built for (shape, models, arm, warm, brake, and with
     friction the impact mode, an index into bat_opt.model.friction.NLP_MODES)."""
+    law = contact_law(problem.task.friction)
     return Structure(type(problem.object.shape), free_time, problem.model.impact, problem.model.energy, problem.arm, warm,
-                     problem.planner.brake, mode if problem.task.friction > 0 else -1,
-                     problem.planner.selection == "robust")
+                     problem.planner.brake, mode if law.frictional else -1,
+                     selection(problem.planner.selection).uses_uncertainty)
 
 
 def parameters(problem, t_fixed: float, shape_params) -> np.ndarray:
@@ -119,9 +123,7 @@ def _starts(problem, st: States, strategy: str, limit: int, free_time: bool):
         feasible, energy = pool, np.full(len(pool), math.inf)
     else:
         energy = state_energy(problem, st, feasible)
-    cost = energy
-    if problem.planner.selection == "robust" and np.isfinite(energy).any():
-        cost = robust_score(problem, energy, state_squared_miss(problem, st, feasible))
+    cost = start_cost(problem, st, feasible, energy)
     order = np.argsort(cost, kind="stable")
     idx, energy, cost = feasible[order], energy[order], cost[order]
     keys = _keys(problem, st, idx)
@@ -145,7 +147,7 @@ def collect_starts(problem, chunks, strategy: str, free_time: bool, limit: int =
     """The starts of every chunk of candidates (bat_opt.candidates.evaluate over time chunks),
     merged as one evaluation would have chosen them: the best per group over all chunks."""
     if strategy not in START_STRATEGIES:
-        raise ValueError(f"starts {strategy!r}: expected one of {', '.join(START_STRATEGIES)}")
+        raise InvalidArgument(f"starts {strategy!r}: expected one of {', '.join(START_STRATEGIES)}")
     starts = [s for st in chunks for s in _starts(problem, st, strategy, limit, free_time)]
     if any(math.isfinite(s.energy) for s in starts):
         starts = [s for s in starts if math.isfinite(s.energy)]
@@ -185,8 +187,8 @@ def initial_point(problem, st: States, i: int, free_time: bool, key=(), energy=m
 
 def frictionless_start(problem, plan: Plan) -> list:
     """With friction: the frictionless optimum ``plan`` (the same problem at mu = 0) as a start in
-    the impact mode its state takes with friction (the issue's "warm from the frictionless
-    optimum"); [] when it has no solver point or its impact has no NLP mode."""
+    the impact mode its state takes with friction (a warm start from the frictionless optimum);
+    [] when it has no solver point or its impact has no NLP mode."""
     state = plan.solver_state if plan.ok else {}
     if "x" not in state:
         return []

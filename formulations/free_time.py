@@ -13,6 +13,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import deepest_failure, evaluate, removed_summary, scan_times, time_chunks
 from bat_opt.plan import Plan
 from bat_opt.planners.base import get_planner, options_error, register
@@ -78,7 +79,7 @@ def solve(problem, options: FreeTimeOptions | None = None, warm=None):
     if earliest.ok:
         fallbacks = (earliest,)
         starts += collect_starts(problem, [evaluate(problem, [earliest.t_hit])], "best", free_time=True)
-    if P.task.friction > 0:
+    if contact_law(P.task.friction).frictional:   # also from the frictionless optimum
         starts += frictionless_start(P, solve(P.with_task(friction=0.0), o))
     if not starts:
         fail = get_planner("discretised-min-energy").solve(P)

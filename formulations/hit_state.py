@@ -13,6 +13,7 @@ import math
 import time
 from dataclasses import dataclass, replace
 
+from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import evaluate
 from bat_opt.planners.base import get_planner, options_error, register
 
@@ -67,7 +68,7 @@ def solve(problem, options: HitStateOptions | None = None, warm=None):
         if plan is not None and plan.ok:
             return plan
     starts = collect_starts(P, [evaluate(P, [t])], o.starts, free_time=False)
-    if P.task.friction > 0:
+    if contact_law(P.task.friction).frictional:   # also from the frictionless optimum
         starts += frictionless_start(P, solve(P.with_task(friction=0.0), replace(o, hit_time=t)))
     if not starts:
         fail = discretised.solve(P, discretised.Options(hit_time=t))

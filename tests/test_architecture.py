@@ -92,7 +92,7 @@ ALLOWED = {
     "problem": {"model"},
     "plan": {"model"},
     "verify": {"model", "problem", "plan"},
-    "candidates": {"model", "problem", "plan", "kernels"},
+    "candidates": {"model", "problem", "plan", "kernels", "candidates"},
     "planners": {"model", "problem", "plan", "verify", "candidates", "planners"},
     "formulations": {"model", "problem", "plan", "verify", "candidates", "planners.base", "codegen", "formulations"},
     "trajectory": {"model", "problem", "plan", "verify", "trajectory", "extras"},

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.model.backend import dot, ops, wrap_into
 from bat_opt.model.constants import GRAVITY
 
@@ -197,25 +198,59 @@ def ik_masks(code) -> dict:
 
 # --- energy, Sec. III-E ----------------------------------------------------------------------
 
-ENERGY_MODELS = ("rigid", "paper")
+def _shared_terms(arm: Arm, theta2):
+    """(base, K) of both mass matrices: base = sigma_1 + (m_2 + m_b) l_1^2 + 2 K with
+    K = (m_2 d_2 + m_b d_b) l_1 cos theta2."""
+    o = ops(theta2)
+    K = arm._h2b * arm.l1 * o.cos(theta2)
+    return arm.sigma1 + arm._m2b * arm.l1**2 + 2.0 * K, K
+
+
+def _rigid_mass_matrix(arm: Arm, theta2):
+    """The exact two-link matrix with link 2 and the bat lumped about J2."""
+    base, K = _shared_terms(arm, theta2)
+    return base + arm._s2b, arm._s2b + K, arm._s2b + 0.0 * K
+
+
+def _paper_mass_matrix(arm: Arm, theta2):
+    """The matrix of the printed T_1 + T_2 + T_b, whose link-2 and bat terms use theta2_dot^2
+    where the absolute rate (theta1_dot + theta2_dot)^2 belongs (docs/model.md, sec. 4)."""
+    base, K = _shared_terms(arm, theta2)
+    return base, K, arm._s2b + 0.0 * K
+
+
+#: the energy models (the problem's ``[model] energy``): name -> (arm, theta2) -> (M11, M12, M22)
+#: [kg m^2], numpy or CasADi; a new one is a function and :func:`register_energy_model`
+ENERGY_MODELS: dict = {}
+
+
+def register_energy_model(name: str, mass_matrix_fn) -> None:
+    """Make the joint-space mass matrix ``mass_matrix_fn`` (arm, theta2) -> (M11, M12, M22)
+    available as the energy model ``name`` (``[model] energy``, ``--energy``)."""
+    if name in ENERGY_MODELS:
+        raise ValueError(f"energy model {name!r} is already registered")
+    ENERGY_MODELS[name] = mass_matrix_fn
+
+
+register_energy_model("rigid", _rigid_mass_matrix)
+register_energy_model("paper", _paper_mass_matrix)
 
 
 def mass_matrix(arm: Arm, theta2, model: str = "rigid"):
     """Joint-space mass matrix (M11, M12, M22) [kg m^2] at theta2 [rad], so that
-    T = 1/2 qdot^T M qdot with qdot = (theta1_dot, theta2_dot).
+    T = 1/2 qdot^T M qdot with qdot = (theta1_dot, theta2_dot), of the registered energy model
+    ``model`` (:data:`ENERGY_MODELS`).
 
     ``rigid``: the exact two-link matrix with link 2 and the bat lumped about J2.
     ``paper``: the matrix of the printed T_1 + T_2 + T_b, whose link-2 and bat terms use
     theta2_dot^2 where the absolute rate (theta1_dot + theta2_dot)^2 belongs (docs/model.md, sec. 4).
+    An unknown model is an InvalidArgument naming the known ones.
     """
-    o = ops(theta2)
-    K = arm._h2b * arm.l1 * o.cos(theta2)
-    base = arm.sigma1 + arm._m2b * arm.l1**2 + 2.0 * K
-    if model == "rigid":
-        return base + arm._s2b, arm._s2b + K, arm._s2b + 0.0 * K
-    if model == "paper":
-        return base, K, arm._s2b + 0.0 * K
-    raise ValueError(f"energy model {model!r}: expected one of {ENERGY_MODELS}")
+    try:
+        fn = ENERGY_MODELS[model]
+    except (KeyError, TypeError):
+        raise InvalidArgument(f"energy model {model!r}: expected one of {', '.join(ENERGY_MODELS)}") from None
+    return fn(arm, theta2)
 
 
 def potential_energy(arm: Arm, theta1, theta2, g: float = GRAVITY):

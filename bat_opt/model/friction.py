@@ -32,35 +32,15 @@ from typing import NamedTuple
 
 import numpy as np
 
-from bat_opt.model.arm import Arm, contact_jacobian_n, mass_matrix
+from bat_opt.model.arm import Arm, contact_jacobian_n
 from bat_opt.model.backend import cross, ops
 from bat_opt.model.impact import contact_point_velocity
+# the impact's cases, and the bat's inverse mass with its tangential terms (the rigid model's)
+from bat_opt.model.impact_models.coulomb import MODES, NLP_MODES, Mode
+from bat_opt.model.impact_models.rigid import arm_inverse_mass
 
-#: the mode sequences of a planar impact with one slip change at most
-MODES = ("slide", "stick", "slide-stick", "slide-reverse")
-
-
-class Mode(NamedTuple):
-    """One closed-form case of the impact: its sequence (a :data:`MODES` entry), the initial slip
-    direction s = +-1 of the object's contact point relative to the bat's along t, and for a
-    sequence with a slip change, whether it happens during "compression" or "restitution"."""
-
-    sequence: str
-    s: int
-    switch: str | None = None
-
-    @property
-    def label(self) -> str:
-        """The sequence name used in output."""
-        return self.sequence
-
-
-#: the modes an NLP solves, one per solve (stick from rest, u_t^- = 0 exactly, is the limit of
-#: the slide-stick modes and has no open set of its own)
-NLP_MODES = tuple([Mode("slide", s) for s in (1, -1)]
-                  + [Mode(q, s, w) for q in ("slide-stick", "slide-reverse") for s in (1, -1)
-                     for w in ("compression", "restitution")])
-
+__all__ = ["MODES", "NLP_MODES", "Mode", "Impact", "body_inverse_mass", "free_inverse_mass", "arm_inverse_mass",
+           "arm_impact", "mode_impulse", "frictional_impact", "mode_of"]
 
 class Impact(NamedTuple):
     """A frictional impact's impulse on the object in the (n, t) frame [N s], its mode (index
@@ -91,18 +71,6 @@ def free_inverse_mass(nx, ny, m_o, sigma_o, r_ox, r_oy, m_b, sigma_b, r_bx, r_by
     o = body_inverse_mass(nx, ny, m_o, sigma_o, r_ox, r_oy)
     b = body_inverse_mass(nx, ny, m_b, sigma_b, r_bx, r_by)
     return o[0] + b[0], o[1] + b[1], o[2] + b[2]
-
-
-def arm_inverse_mass(arm: Arm, theta1, theta2, a, nx, ny):
-    """(K_nn, K_nt, K_tt) [1/kg] of the bat held by the arm at theta1, theta2 [rad] at distance
-    a [m] from J2: J M^-1 J^T in the (n, t) frame, with J the bat point's Jacobian and M the rigid
-    mass matrix (the exact model of docs/model.md, sec. 5)."""
-    gn1, gn2 = contact_jacobian_n(arm, theta1, theta2, a, nx, ny)
-    gt1, gt2 = contact_jacobian_n(arm, theta1, theta2, a, -ny, nx)
-    M11, M12, M22 = mass_matrix(arm, theta2, "rigid")
-    det = M11 * M22 - M12 * M12
-    quad = lambda x1, x2, y1, y2: (M22 * x1 * y1 - M12 * (x1 * y2 + x2 * y1) + M11 * x2 * y2) / det
-    return quad(gn1, gn2, gn1, gn2), quad(gn1, gn2, gt1, gt2), quad(gt1, gt2, gt1, gt2)
 
 
 def arm_impact(mode: "Mode", arm: Arm, theta1, theta2, theta1_dot, theta2_dot, a, nx, ny, rx, ry, vx, vy, w,

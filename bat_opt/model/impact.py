@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from bat_opt.model.backend import cross, ops, perp, quadratic_roots
-from bat_opt.model.arm import Arm, contact_jacobian_n, link_dirs, mass_matrix
+from bat_opt.model.backend import cross, perp, quadratic_roots
+from bat_opt.model.arm import Arm
 from bat_opt.model.constants import GRAVITY
+from bat_opt.model.impact_models import IMPACT_MODELS, impact_model
 
-IMPACT_MODELS = ("rigid", "paper")
+__all__ = ["IMPACT_MODELS", "nWn_free", "nWn_arm", "impulse", "object_after", "contact_point_velocity",
+           "impact_gain", "task_coefficients", "task_roots"]
 
 
 def nWn_free(nx, ny, m_o, sigma_o, r_ox, r_oy, m_b, sigma_b, r_bx, r_by):
@@ -27,28 +29,13 @@ def nWn_free(nx, ny, m_o, sigma_o, r_ox, r_oy, m_b, sigma_b, r_bx, r_by):
 def nWn_arm(arm: Arm, theta1, theta2, a, nx, ny, m_o, sigma_o, r_ox, r_oy, model: str = "rigid"):
     """n^T W n [1/kg] with the bat held by the arm at theta1, theta2 [rad], touching at distance
     a [m] from J2 with unit normal (nx, ny), for the object's m_o [kg], sigma_o [kg m^2] and
-    contact offset r_o = (r_ox, r_oy) [m] (Sec. III-C).
-
-    ``rigid``: W = I/m_o + r_o_perp r_o_perp^T / sigma_o + J M^-1 J^T (exact, J the contact
-    Jacobian, M the rigid mass matrix). ``paper``: the printed W, which treats the joints as
-    decoupled and uses sigma_2-bar + sigma_b-bar (docs/model.md, secs. 3 and 5).
+    contact offset r_o = (r_ox, r_oy) [m] (Sec. III-C), in the registered impact model ``model``
+    (bat_opt.model.impact_models: ``rigid``, W = I/m_o + r_o_perp r_o_perp^T / sigma_o + J M^-1 J^T
+    exactly; ``paper``, the printed W, which treats the joints as decoupled and uses sigma_2-bar +
+    sigma_b-bar, docs/model.md, secs. 3 and 5). An unknown model is an InvalidArgument.
     """
     obj = 1.0 / m_o + cross(r_ox, r_oy, nx, ny) ** 2 / sigma_o
-    g1, g2 = contact_jacobian_n(arm, theta1, theta2, a, nx, ny)
-    if model == "rigid":
-        M11, M12, M22 = mass_matrix(arm, theta2, "rigid")
-        det = M11 * M22 - M12 * M12
-        return obj + (M22 * g1 * g1 - 2.0 * M12 * g1 * g2 + M11 * g2 * g2) / det
-    if model == "paper":
-        o = ops(theta2)
-        (c1, s1), (c12, s12) = link_dirs(theta1, theta2)
-        n_l1p = -nx * s1 + ny * c1
-        n_l2p = -nx * s12 + ny * c12
-        sigma2_bar = arm.sigma2 + arm.m2 * arm.l1**2
-        sigmab_bar = arm.sigmab + arm.mb * (arm.l1**2 + arm.db**2 + 2.0 * arm.l1 * arm.db * o.cos(theta2))
-        return (obj + arm.l1 / arm.sigma1 * n_l1p * (arm.l1 * n_l1p + a * n_l2p)
-                + a * a / (sigma2_bar + sigmab_bar) * n_l2p * n_l2p)
-    raise ValueError(f"impact model {model!r}: expected one of {IMPACT_MODELS}")
+    return impact_model(model).nWn(arm, theta1, theta2, a, nx, ny, obj)
 
 
 def impulse(v_n, nWn, e):

@@ -18,8 +18,7 @@ import numpy as np
 
 from tqdm import tqdm
 
-from bat_opt.candidates import (deepest_failure, evaluate, removed_summary, robust_rates, scan_times, state_energy,
-                               state_plan, time_chunks)
+from bat_opt.candidates import deepest_failure, evaluate, removed_summary, scan_times, search, state_plan, time_chunks
 from bat_opt.plan import Plan, Status
 from bat_opt.planners.base import options_error, progress_delay, register
 from bat_opt.problem import POLICIES, Problem
@@ -97,20 +96,8 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
                 pick = st.feasible & (st.ti == first)
             else:
                 pick = st.feasible & good[st.ti]
-            E = np.where(pick, state_energy(P, st), np.inf)
-            rate = st.theta1_dot
-            if P.planner.selection == "robust":
-                # the robust cost over the feasible set, rates across each state's feasible interval
-                # included (docs/model.md, sec. 13); the energy decides where no state's miss can be
-                # linearised
-                cost, rate, E = np.full(len(E), np.inf), rate.copy(), E.copy()
-                where = np.nonzero(pick)[0]
-                rate[where], E[where], cost[where] = robust_rates(P, st, where)
-                if not np.isfinite(cost).any():
-                    cost, rate, E = np.where(pick, state_energy(P, st), np.inf), st.theta1_dot, \
-                        np.where(pick, state_energy(P, st), np.inf)
-            else:
-                cost = E
+            # what the problem's selection minimises over the picked states and their rates
+            cost, rate, E = search(P, st, pick)
             i = int(np.argmin(cost))
             if best is None or cost[i] < best[3]:   # ties keep the earlier chunk, as one argmin would
                 best = (st, i, float(E[i]), float(cost[i]), float(rate[i]))

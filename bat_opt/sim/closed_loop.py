@@ -28,12 +28,14 @@ from dataclasses import dataclass, field, replace
 
 import numpy as np
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.kernels import rk4_kernel
 from bat_opt.sim import MODES, truth as truths, world
 from bat_opt.trajectory.base import Limits
 from bat_opt.trajectory.ruckig_swing import ruckig_retarget, ruckig_swing
 from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
 from bat_opt.model.flight import reach_window
+from bat_opt.model.selection import selection
 from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF
 from bat_opt.plan import Plan, Status
 from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
@@ -155,7 +157,7 @@ class LoopSettings:
 
     def __post_init__(self):
         if self.mode not in MODES:
-            raise ValueError(f"mode {self.mode!r}: expected one of {', '.join(MODES)}")
+            raise InvalidArgument(f"mode {self.mode!r}: expected one of {', '.join(MODES)}")
 
     @classmethod
     def noiseless(cls, **kw):
@@ -487,7 +489,7 @@ def _uncertain(P: Problem, ekf, object_time: float) -> Problem:
     ``object_time`` [s] of P's clock), carried to each hit time by the planner; the arm's
     tracking covariance stays the documented default. Unchanged otherwise (the min-energy choice
     does not use it)."""
-    if P.planner.selection != "robust":
+    if not selection(P.planner.selection).uses_uncertainty:
         return P
     return P.with_uncertainty(ekf.covariance, None, object_time=object_time)
 

@@ -15,7 +15,7 @@ the slice two hit times a chunk)."""
 import numpy as np
 import pytest
 
-from bat_opt import candidates
+from bat_opt.candidates import hit_times
 from bat_opt.candidates import contacts_per_time, plan_cost, scan_times
 from bat_opt.planners import get_planner
 from bat_opt.problem import default_problem, load_problem
@@ -36,7 +36,7 @@ def problems():
 def test_a_bounded_scan_is_its_policy_over_exactly_its_slice(name, selection, policy, chunked, monkeypatch):
     P = problems()[name].with_settings(selection=selection, policy=policy, samples=120)
     if chunked:   # two hit times a chunk: the choice across chunks is exercised too
-        monkeypatch.setattr(candidates, "MAX_CHUNK_CONTACTS", 2 * contacts_per_time(P))
+        monkeypatch.setattr(hit_times, "MAX_CHUNK_CONTACTS", 2 * contacts_per_time(P))
     times, _ = scan_times(P)
     singles = [(t, D.solve(P, D.Options(hit_time=float(t)))) for t in times]
     feasible = [i for i, (_, p) in enumerate(singles) if p.ok]

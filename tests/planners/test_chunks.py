@@ -8,7 +8,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from bat_opt import candidates, default_problem, load_problem, solve
+from bat_opt import default_problem, load_problem, solve
+from bat_opt.candidates import hit_times
 from bat_opt.candidates import contacts_per_time, scan_times, time_chunks
 
 from conftest import EXAMPLES
@@ -30,7 +31,7 @@ def test_plans_do_not_depend_on_the_chunk_size(monkeypatch, problem, planner):
     whole = solve(problem, planner)
     # one or three hit times per chunk
     for per_chunk in (1, 3):
-        monkeypatch.setattr(candidates, "MAX_CHUNK_CONTACTS", per_chunk * contacts_per_time(problem))
+        monkeypatch.setattr(hit_times, "MAX_CHUNK_CONTACTS", per_chunk * contacts_per_time(problem))
         chunked = solve(problem, planner)
         assert _fields(chunked) == _fields(whole), per_chunk
 
@@ -38,7 +39,7 @@ def test_plans_do_not_depend_on_the_chunk_size(monkeypatch, problem, planner):
 def test_chunks_cover_the_scan_in_order_and_respect_the_bound(monkeypatch):
     P = default_problem()
     times, _ = scan_times(P)
-    monkeypatch.setattr(candidates, "MAX_CHUNK_CONTACTS", 7 * 400 + 5)
+    monkeypatch.setattr(hit_times, "MAX_CHUNK_CONTACTS", 7 * 400 + 5)
     chunks = time_chunks(P, times)
     assert [len(c) for c in chunks[:-1]] == [7] * (len(chunks) - 1) and 1 <= len(chunks[-1]) <= 7
     assert list(map(float, (t for c in chunks for t in c))) == list(map(float, times))
@@ -85,6 +86,6 @@ def test_exact_ties_across_chunks_keep_the_earliest_hit_time(monkeypatch):
     whole = solve(Q, "discretised-min-energy")
     assert whole.ok and whole.t_hit == pytest.approx(first, abs=1e-12) and whole.energy == per_time.min()
     for per_chunk in (1, 3):
-        monkeypatch.setattr(candidates, "MAX_CHUNK_CONTACTS", per_chunk * contacts_per_time(Q))
+        monkeypatch.setattr(hit_times, "MAX_CHUNK_CONTACTS", per_chunk * contacts_per_time(Q))
         chunked = solve(Q, "discretised-min-energy")
         assert _fields(chunked) == _fields(whole), per_chunk

@@ -1,0 +1,158 @@
+"""The impact models, contact laws, energy models and selections are registered strategies: every
+name a user can give comes from a registry, an unknown name is an error that names it (never a
+silent default), every registered strategy has what each layer needs of it, and a strategy
+registered from outside works through the whole pipeline with no other edit."""
+
+from __future__ import annotations
+
+import ast
+import tomllib
+import dataclasses
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import bat_opt
+from bat_opt import verify
+from bat_opt.candidates import selection as cand_selection
+from bat_opt.candidates import states as cand_states
+from bat_opt.errors import BatOptError, InvalidArgument
+from bat_opt.model import arm as arm_model
+from bat_opt.model import impact_models, selection as model_selection
+from bat_opt.model.impact_models import rigid
+from bat_opt.problem import ProblemError, default_problem, problem_from_dict
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _with(table: str, key: str, value) -> dict:
+    """The built-in default problem's tables, with ``[table] key = value``."""
+    data = tomllib.loads((ROOT / "bat_opt" / "data" / "default.toml").read_text(encoding="utf-8"))
+    data.setdefault(table, {})[key] = value
+    return data
+
+
+# --- an unknown name is an error naming it -----------------------------------------------------
+
+@pytest.mark.parametrize("lookup, name", [
+    (impact_models.impact_model, "stiff"),
+    (model_selection.selection, "greedy"),
+    (cand_states.family, "viscous"),
+])
+def test_an_unknown_strategy_name_is_an_error_naming_it_and_the_known_ones(lookup, name):
+    """Bug caught: a registry lookup that falls through to a default (as verify._effective_W's
+    bare else once gave an unknown impact model the paper's W)."""
+    with pytest.raises(InvalidArgument) as info:
+        lookup(name)
+    assert repr(name) in str(info.value) and isinstance(info.value, BatOptError)
+
+
+def test_an_unknown_energy_model_is_an_error_not_the_rigid_matrix():
+    """Bug caught: mass_matrix's if/else giving every name but "paper" the rigid matrix."""
+    with pytest.raises(InvalidArgument, match="'lumped'.*rigid, paper"):
+        arm_model.mass_matrix(arm_model.Arm(), 0.3, "lumped")
+
+
+def test_the_resimulation_refuses_an_impact_model_it_has_no_reference_for():
+    """Bug caught: the re-simulation silently using another model's W for a name it does not know,
+    so that a plan would be 'verified' against the wrong physics."""
+    with pytest.raises(InvalidArgument, match="'stiff'.*reference W"):
+        verify._effective_W(arm_model.Arm(), 0.1, 1.0, 0.2, 0.0175, 3.55e-5, 0.01, 0.02, "stiff")
+
+
+def test_an_unknown_name_in_a_problem_file_names_the_key_the_value_and_the_choices():
+    """Bug caught: the schema's choices drifting from the registries (a registered model refused,
+    or an unregistered one accepted)."""
+    for key, value, registry in (("impact", "stiff", impact_models.IMPACT_MODELS),
+                                 ("energy", "lumped", arm_model.ENERGY_MODELS)):
+        with pytest.raises(ProblemError) as info:
+            problem_from_dict(_with("model", key, value))
+        msg = str(info.value)
+        assert f"model.{key}" in msg and value in msg and all(n in msg for n in registry)
+    with pytest.raises(ProblemError, match="planner.selection.*greedy"):
+        problem_from_dict(_with("planner", "selection", "greedy"))
+
+
+# --- every registered strategy has what every layer needs ---------------------------------------
+
+def test_every_impact_model_and_contact_law_has_an_independent_reference_and_a_candidate_family():
+    """Bug caught: a model or law registered for the planners but not for the re-simulation (its
+    plans could not be checked) or for the discretised planner (it would have no candidates)."""
+    assert set(impact_models.IMPACT_MODELS) <= set(verify.REFERENCE_W)
+    assert set(impact_models.CONTACT_LAWS) <= set(verify.REFERENCE_LAWS)
+    assert set(impact_models.CONTACT_LAWS) <= set(cand_states.FAMILIES)
+    # the two laws the task's friction picks between, and the one place that picks
+    assert impact_models.contact_law(0.0).name == "frictionless"
+    assert impact_models.contact_law(0.3).name == "coulomb" and impact_models.contact_law(0.3).frictional
+
+
+def test_every_selection_has_a_discretised_search():
+    """Bug caught: a selection the NLPs know and the discretised planner does not."""
+    assert set(model_selection.SELECTIONS) == set(cand_selection.SEARCHES)
+
+
+def test_the_selections_scores_are_what_their_docs_say():
+    """The min-energy score is E; the robust one E + w E[m^2], +inf where the miss is NaN (bugs
+    caught: the weight applied to E, a NaN miss winning the argmin)."""
+    E, sq = np.array([-3.0, -2.0, -1.0]), np.array([0.01, np.nan, 0.0])
+    assert np.array_equal(model_selection.selection("min-energy").score(E, sq, 50.0), E)
+    assert np.array_equal(model_selection.selection("robust").score(E, sq, 50.0), [-2.5, np.inf, -1.0])
+
+
+def test_no_name_of_a_strategy_is_compared_as_a_string_outside_its_registry():
+    """The count the issue asks to be zero: comparisons (==, !=, in) of an impact, energy or
+    selection name, or the `friction > 0` test, anywhere in bat_opt or formulations outside the
+    registries. Bug caught: a new branch on a name that a registered strategy would not reach."""
+    names = set(impact_models.IMPACT_MODELS) | set(arm_model.ENERGY_MODELS) | set(model_selection.SELECTIONS) \
+        | set(impact_models.CONTACT_LAWS)
+    registries = {"bat_opt/model/impact_models", "bat_opt/model/selection.py"}
+    found = []
+    for path in sorted((ROOT / "bat_opt").rglob("*.py")) + sorted((ROOT / "formulations").rglob("*.py")):
+        rel = path.relative_to(ROOT).as_posix()
+        if any(rel.startswith(r) for r in registries):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            if not isinstance(node, ast.Compare):
+                continue
+            operands = [node.left, *node.comparators]
+            strings = {c.value for c in operands if isinstance(c, ast.Constant) and isinstance(c.value, str)}
+            tuples = {e.value for c in operands if isinstance(c, (ast.Tuple, ast.List, ast.Set))
+                      for e in c.elts if isinstance(e, ast.Constant) and isinstance(e.value, str)}
+            if (strings | tuples) & names:
+                found.append(f"{rel}:{node.lineno}")
+            attr = [c for c in operands if isinstance(c, ast.Attribute) and c.attr == "friction"]
+            if attr and any(isinstance(op, (ast.Gt, ast.GtE, ast.Lt, ast.LtE)) for op in node.ops):
+                found.append(f"{rel}:{node.lineno} (friction)")
+    assert found == []
+
+
+# --- a strategy registered from outside works with no other edit --------------------------------
+
+def test_a_selection_registered_from_outside_plans_through_both_lookups(monkeypatch):
+    """A copy of min-energy registered under a new name (the recipe of docs/extending.md: a
+    Selection and its search) plans exactly as min-energy does (bugs caught: a planner that still
+    branches on the string "min-energy", a schema whose choices were frozen at import)."""
+    monkeypatch.setitem(model_selection.SELECTIONS, "energy-copy",
+                        dataclasses.replace(model_selection.MIN_ENERGY, name="energy-copy"))
+    monkeypatch.setitem(cand_selection.SEARCHES, "energy-copy", cand_selection.SEARCHES["min-energy"])
+    base = default_problem()
+    copy = problem_from_dict(_with("planner", "selection", "energy-copy"))
+    a, b = bat_opt.solve(base), bat_opt.solve(copy)
+    assert a.ok and b.ok
+    assert (a.t_hit, a.theta, a.theta_dot, a.energy) == (b.t_hit, b.theta, b.theta_dot, b.energy)
+
+
+def test_an_impact_model_registered_from_outside_is_refused_by_the_resimulation_until_it_has_a_reference(monkeypatch):
+    """A copy of the rigid model under a new name plans like rigid once the re-simulation has its
+    own reference for it; without one the re-simulation says so (bugs caught: a planner that still
+    compares model names; a re-simulation that checks a plan against a model it does not know)."""
+    copy = dataclasses.replace(rigid.RIGID, name="rigid-copy")
+    monkeypatch.setitem(impact_models.IMPACT_MODELS, "rigid-copy", copy)
+    problem = problem_from_dict(_with("model", "impact", "rigid-copy"))
+    with pytest.raises(InvalidArgument, match="rigid-copy"):
+        bat_opt.solve(problem)
+    monkeypatch.setitem(verify.REFERENCE_W, "rigid-copy", verify.REFERENCE_W["rigid"])
+    a, b = bat_opt.solve(default_problem()), bat_opt.solve(problem)
+    assert a.ok and b.ok
+    assert (a.t_hit, a.theta, a.theta_dot, a.energy, a.target_error) == (b.t_hit, b.theta, b.theta_dot, b.energy, b.target_error)
