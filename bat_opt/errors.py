@@ -8,9 +8,9 @@ that names the key or argument, the value and what is allowed; the command line 
 ``bat-opt: error: MESSAGE`` and exits 2.
 
 The errors, by layer: ``model.shapes.ShapeError``, ``problem.ProblemError``,
-``planners.PlannerError``, ``sim.estimation.EstimationError``, ``sim.world.ThrowError``,
-``analysis.sweep.SweepError``, ``extras.MissingExtra`` (an ImportError),
-``parallel.SchedulerError`` (a RuntimeError), ``cli.common.UsageError``, and
+``planners.PlannerError``, ``sim.estimation.EstimationError``, ``analysis.sweep.SweepError``,
+``extras.MissingExtra`` (an ImportError), ``parallel.SchedulerError`` (a RuntimeError),
+``cli.common.UsageError``, and
 :class:`InvalidArgument` here for a bad value given to a function or constructor of a layer that
 has no error of its own.
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.model.constants import GRAVITY
 from bat_opt.model.flight import closest_approach, flight_state
 
@@ -93,12 +94,12 @@ class Drag:
         for name in ("cd", "area", "rho"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"drag.{name} = {v}: must be finite and >= 0")
+                raise InvalidArgument(f"drag.{name} = {v}: must be finite and >= 0")
 
     def k(self, mass: float) -> float:
         """k = rho C_d A / (2 m) [1/m]: the drag acceleration is -k |v| v."""
         if not mass > 0:
-            raise ValueError(f"mass = {mass}: must be > 0 kg")
+            raise InvalidArgument(f"mass = {mass}: must be > 0 kg")
         return 0.5 * self.rho * self.cd * self.area / mass
 
     def terminal_speed(self, mass: float, g: float = GRAVITY) -> float:
@@ -155,7 +156,7 @@ def magnus_k(radius: float, mass: float, slope: float = MAGNUS_LIFT_SLOPE, rho: 
     spin parameter S = r |omega| / |v|, is F = 1/2 rho A r slope (omega x v): the acceleration is
     c_M (omega x v) (:func:`magnus_acceleration`)."""
     if not mass > 0:
-        raise ValueError(f"mass = {mass}: must be > 0 kg")
+        raise InvalidArgument(f"mass = {mass}: must be > 0 kg")
     return 0.5 * rho * math.pi * radius * radius * radius * slope / mass
 
 
@@ -236,7 +237,7 @@ def as_state(state0) -> np.ndarray:
     ValueError unless it is 6 finite numbers."""
     s = np.asarray(state0, dtype=float).reshape(-1)
     if s.shape != (6,) or not np.all(np.isfinite(s)):
-        raise ValueError(f"state = {state0!r}: must be 6 finite numbers (x, y, vx, vy, angle, omega)")
+        raise InvalidArgument(f"state = {state0!r}: must be 6 finite numbers (x, y, vx, vy, angle, omega)")
     return s
 
 

@@ -14,6 +14,7 @@ from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.candidates import evaluate
 from bat_opt.plotting.common import C_TARGET, CMAP, C_CONTACT, BRANCH_MARKERS, draw_arm, sampling_noun, outline_at
 
@@ -47,7 +48,7 @@ def plot_poses(problem, times, samples: int | None = None, *, outlines: int = 4)
     arm = P.arm
     times = np.atleast_1d(np.asarray(times, dtype=float))
     if times.size == 0:
-        raise ValueError("plot_poses: times must not be empty")
+        raise InvalidArgument("plot_poses: times must not be empty")
     st = evaluate(P, times, branches=("standard", "mirrored"), velocities=False)
 
     # one point per pose and time: the two roots of (12) give every pose twice

@@ -28,6 +28,7 @@ from typing import Callable
 
 import numpy as np
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.extras import require
 from bat_opt.model.arm import Arm
 from bat_opt.model.constants import GRAVITY
@@ -97,7 +98,7 @@ class Settings:
 
     def __post_init__(self):
         def bad(name, value, want):
-            raise ValueError(f"mujoco_arm.Settings.{name} = {value!r}: {want}")
+            raise InvalidArgument(f"mujoco_arm.Settings.{name} = {value!r}: {want}")
         if not (math.isfinite(self.physics_rate) and self.physics_rate > 0):
             bad("physics_rate", self.physics_rate, "must be a positive rate in Hz")
         if self.control_rate is not None and not (math.isfinite(self.control_rate) and self.control_rate > 0):
@@ -160,7 +161,7 @@ def link1_inertial(arm: Arm) -> tuple[float, float, float]:
 def _central(name: str, sigma: float, m: float, d: float) -> float:
     c = sigma - m * d * d
     if not c > 0:
-        raise ValueError(f"arm.{name} = {sigma}: about J2 it must exceed m d^2 = {m * d * d:.6g} kg m^2 "
+        raise InvalidArgument(f"arm.{name} = {sigma}: about J2 it must exceed m d^2 = {m * d * d:.6g} kg m^2 "
                          f"(the body's central inertia would be {c:.6g})")
     return c
 
@@ -360,12 +361,12 @@ class ArmSimulator:
         bat_opt.trajectory.commands.Commands). The setpoint at tick time t is the row nearest
         to t - latency; before row 0 row 0, after the last row the last row."""
         if not getattr(commands, "made", True):
-            raise ValueError(f"the command stream has no trajectory ({getattr(commands, 'reason', '')})")
+            raise InvalidArgument(f"the command stream has no trajectory ({getattr(commands, 'reason', '')})")
         rate = float(commands.rate)
         control = float(self.settings.control_rate or rate)
         n_sub = self.settings.physics_rate / control
         if abs(n_sub - round(n_sub)) > 1e-9 or round(n_sub) < 1:
-            raise ValueError(f"physics_rate {self.settings.physics_rate} Hz is not a whole multiple of the "
+            raise InvalidArgument(f"physics_rate {self.settings.physics_rate} Hz is not a whole multiple of the "
                              f"control rate {control} Hz")
         self._n_sub, self._dt = int(round(n_sub)), 1.0 / control
         self.commands = commands

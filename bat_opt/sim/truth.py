@@ -35,6 +35,7 @@ from typing import Callable
 
 import numpy as np
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.model.drag import Drag, magnus_k
 from bat_opt.problem import SIM_ARMS, Problem, Sim
 from bat_opt.sim import TRUTHS
@@ -93,7 +94,7 @@ def with_truth(settings, problem: Problem, seed: int, truth: str = "realistic", 
     problem's [sim] table and ``seed``, and the camera dropping frames with the table's ``drop``.
     ``drop`` (a probability) overrides the camera's drop probability in either truth."""
     if truth not in TRUTHS:
-        raise ValueError(f"truth = {truth!r}: must be one of {', '.join(TRUTHS)}")
+        raise InvalidArgument(f"truth = {truth!r}: must be one of {', '.join(TRUTHS)}")
     if truth == "realistic":
         p = problem.sim.drop if drop is None else drop
         return replace(settings, truth=realistic(problem.sim, seed),

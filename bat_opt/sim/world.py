@@ -31,6 +31,7 @@ from typing import Callable
 import numpy as np
 from scipy.optimize import brentq
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.model.constants import CONTACT_TOL, GRAVITY
 from bat_opt.model.drag import (FLIGHT_HORIZON, Drag, DragFlight, as_state, closest_approach_to, cross_vertical, drag_for,
                                 drag_k, propagate)
@@ -108,13 +109,13 @@ class Camera:
 
     def __post_init__(self):
         if not (math.isfinite(self.rate) and self.rate > 0):
-            raise ValueError(f"camera.rate = {self.rate}: must be > 0 Hz")
+            raise InvalidArgument(f"camera.rate = {self.rate}: must be > 0 Hz")
         for name in ("sigma_position", "sigma_angle"):
             v = getattr(self, name)
             if not (math.isfinite(v) and v >= 0):
-                raise ValueError(f"camera.{name} = {v}: must be finite and >= 0")
+                raise InvalidArgument(f"camera.{name} = {v}: must be finite and >= 0")
         if not 0.0 <= self.drop_probability <= 1.0:
-            raise ValueError(f"camera.drop_probability = {self.drop_probability}: must be in [0, 1]")
+            raise InvalidArgument(f"camera.drop_probability = {self.drop_probability}: must be in [0, 1]")
 
     @property
     def period(self) -> float:
@@ -225,7 +226,7 @@ def nominal_hit_point(problem: Problem) -> tuple[float, float]:
     if t is None:
         window = reach_window(fl, problem.arm.reach)
         if window is None:
-            raise ValueError(f"problem {problem.name!r}: its throw never comes within the bat's reach "
+            raise InvalidArgument(f"problem {problem.name!r}: its throw never comes within the bat's reach "
                              f"({problem.arm.reach:.3f} m of J1), so there is no hit region to throw at")
         t = 0.5 * (window[0] + window[1])
     x, y = fl.at(t)[:2]
@@ -251,7 +252,7 @@ def random_hand_throws(rng, n: int, around: Problem, drag="object",
     P = around
     if isinstance(drag, str):
         if drag != "object":
-            raise ValueError(f'drag = {drag!r}: must be "object", a Drag or None')
+            raise InvalidArgument(f'drag = {drag!r}: must be "object", a Drag or None')
         drag = drag_for(P.object.shape, P.object.mass)
     m, g, sp = P.object.mass, P.model.gravity, spread
     hx0, hy0 = nominal_hit_point(P)
@@ -306,7 +307,7 @@ class ActuationNoise:
         for name in ("sigma_theta", "sigma_theta_dot"):
             for i, v in enumerate(getattr(self, name)):
                 if not (math.isfinite(v) and v >= 0):
-                    raise ValueError(f"actuation.{name}[{i}] = {v}: must be finite and >= 0")
+                    raise InvalidArgument(f"actuation.{name}[{i}] = {v}: must be finite and >= 0")
 
     @classmethod
     def from_bounds(cls, theta=ACTUATION_THETA_BOUNDS, theta_dot=ACTUATION_THETA_DOT_BOUNDS,
@@ -395,7 +396,7 @@ def bat_truth(problem: Problem, state, theta, theta_dot, drag: Drag | None = Non
     (:func:`closest_approach_to`); without drag target_error equals resimulate's.
     """
     if contact not in CONTACT_MODES:
-        raise ValueError(f"contact = {contact!r}: must be one of {CONTACT_MODES}")
+        raise InvalidArgument(f"contact = {contact!r}: must be one of {CONTACT_MODES}")
     P = problem
     m, g = P.object.mass, P.model.gravity
     s_hit = as_state(state)

@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.model import arm as A
 from bat_opt.model.constants import CONSTRAINT_TOL
 from bat_opt.plan import Plan
@@ -136,7 +137,7 @@ def build_commands(problem, plan: Plan, generator: str = "ruckig", rate: float |
     P, arm = problem, problem.arm
     rate = float(rate or P.wam.rate)
     if generator not in GENERATORS:
-        raise ValueError(f"generator {generator!r}: expected one of {', '.join(GENERATORS)}")
+        raise InvalidArgument(f"generator {generator!r}: expected one of {', '.join(GENERATORS)}")
     if not plan.ok:
         return Commands(CommandStatus.NO_PLAN, generator, f"the plan has no hit: {plan.reason}")
     limits = Limits.of(arm)

@@ -27,6 +27,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bat_opt.errors import InvalidArgument
 from bat_opt.plan import json_value
 from bat_opt.trajectory.commands import Commands
 from bat_opt.trajectory.wam import JOINT_NAMES, joint_map, rates_to_wam, to_wam
@@ -122,8 +123,8 @@ def render(problem, plan, cmd: Commands, fmt: str):
         np.savez(buf, t=cmd.t, q=q, dq=dq, ddq=ddq, effort=effort, torque=cmd.torque, meta=json.dumps(m))
         return buf.getvalue()
     if fmt in DIRECTORY_FORMATS:
-        raise ValueError(f"format {fmt!r} is a directory: write it with bat_opt.trajectory.rosbag.write_bag")
-    raise ValueError(f"format {fmt!r}: expected one of {', '.join(FORMATS)}")
+        raise InvalidArgument(f"format {fmt!r} is a directory: write it with bat_opt.trajectory.rosbag.write_bag")
+    raise InvalidArgument(f"format {fmt!r}: expected one of {', '.join(FORMATS)}")
 
 
 def read(path) -> dict:
@@ -147,4 +148,4 @@ def read(path) -> dict:
         z = np.load(path)
         return {"t": z["t"], "q": z["q"], "dq": z["dq"], "ddq": z["ddq"], "effort": z["effort"], "torque": z["torque"],
                 "meta": json.loads(str(z["meta"]))}
-    raise ValueError(f"{path}: unknown format {fmt!r}")
+    raise InvalidArgument(f"{path}: unknown format {fmt!r}")

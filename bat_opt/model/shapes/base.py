@@ -122,8 +122,8 @@ def register(cls: type) -> type:
 
 def shape_class(kind: str) -> type:
     """The registered shape class of ``kind`` (a problem file's ``[object] shape``); raises
-    ValueError listing the known kinds."""
+    ShapeError (a ValueError) listing the known kinds."""
     try:
         return SHAPES[kind]
     except KeyError:
-        raise ValueError(f"shape {kind!r}: expected one of {', '.join(SHAPES)}") from None
+        raise ShapeError("shape", f"shape {kind!r}: expected one of {', '.join(SHAPES)}") from None
