@@ -108,6 +108,13 @@ def check(directory: Path, atol: float) -> int:
     """Replay every recorded run (its stored arguments) and compare."""
     with_diffs = 0
     recorded = sorted(directory.glob("*.json"))
+    if not recorded:
+        print(f"{directory}: no recorded runs (record them first with: behaviour.py record {directory})",
+              file=sys.stderr)
+        return 2
+    missing = sorted(set(_runs()) - {p.stem for p in recorded})
+    if missing:
+        print(f"not in the recording (recorded by an older behaviour.py?): {', '.join(missing)}", file=sys.stderr)
     for path in recorded:
         name, reference = path.stem, json.loads(path.read_text())
         args = reference["args"]
