@@ -315,6 +315,12 @@ class Problem:
         data.update(changes)
         return replace(self, planner=_build(PlannerSettings, data, "planner", _PLANNER))
 
+    def with_model(self, **changes) -> "Problem":
+        """A copy with model choices changed (validated like the file's)."""
+        data = {f.name: getattr(self.model, f.name) for f in fields(Model)}
+        data.update(changes)
+        return replace(self, model=_build(Model, data, "model", _MODEL))
+
     def with_task(self, **changes) -> "Problem":
         """A copy with task fields changed (validated like the file's)."""
         data = {f.name: getattr(self.task, f.name) for f in fields(Task)}

@@ -38,6 +38,7 @@ from bat_opt.model.arm import Arm
 from bat_opt.model.braking import braking_end
 from bat_opt.model.flight import flight_state
 from bat_opt.model.spread import miss_jacobian
+from bat_opt.planners.base import cli_option
 
 from . import _compiled
 
@@ -92,6 +93,9 @@ SQP_OPTIONS = {
 }
 #: what each solver reports itself as (Plan.solver)
 SOLVER_LABELS = {"sqp": "sqpmethod", "ipopt": "Ipopt"}
+#: the ``solver`` option on the command line (--solver), declared by the NLP planners
+SOLVER_OPTION = cli_option("NLP solver: sqp (CasADi sqpmethod + qpOASES, Ipopt where it fails or ends above its "
+                           "start) or ipopt (Ipopt alone, the reference)", SOLVERS)
 
 
 @dataclass(frozen=True)

@@ -32,12 +32,16 @@ from bat_opt.model.selection import selection
 from bat_opt.model.flight import FreeFlight
 from bat_opt.model.swing import timing
 from bat_opt.plan import Plan, Status
-from bat_opt.planners.base import progress_delay
+from bat_opt.planners.base import cli_option, progress_delay
 from bat_opt.verify import resimulate, verify_plan
 
 from ._nlp import PARAMETERS, SOLVER_LABELS, SOLVERS, VARIABLES, Structure, build, quiet_stdout, uncertainty_values
 
 START_STRATEGIES = ("best", "branches", "all")
+#: the ``starts`` option on the command line (--starts), declared by the NLP planners
+STARTS_OPTION = cli_option("multi-start strategy of the NLPs: best (the discretised optimum alone), branches (the "
+                           "best discretised state of every configuration, root and vertex group), all (every "
+                           "feasible discretised state)", START_STRATEGIES)
 
 
 def structure(problem, free_time: bool, warm: bool = False, mode: int = -1) -> Structure:

@@ -9,17 +9,17 @@ choice over every scanned hit time.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import deepest_failure, evaluate, removed_summary, scan_times, time_chunks
 from bat_opt.plan import Plan
-from bat_opt.planners.base import get_planner, options_error, register
+from bat_opt.planners.base import cli_option, get_planner, options_error, register
 
-from formulations._nlp import SOLVERS
-from formulations._solve import START_STRATEGIES, best_of, collect_starts, frictionless_start, prepare
+from formulations._nlp import SOLVER_OPTION, SOLVERS
+from formulations._solve import START_STRATEGIES, STARTS_OPTION, best_of, collect_starts, frictionless_start, prepare
 
 NAME = "nlp-free-time"
 #: contact samples of the discretised scan that seeds the starts (benchmarks/ measures the
@@ -44,8 +44,10 @@ SOLVER = "ipopt"
 class FreeTimeOptions:
     """Options of the free-time NLP."""
 
-    starts: str = "branches"           #: multi-start strategy: "best" | "branches" | "all"
-    solver: str = SOLVER               #: "ipopt" (Ipopt alone) | "sqp" (sqpmethod, Ipopt where it fails)
+    #: multi-start strategy: "best" | "branches" | "all"
+    starts: str = field(default="branches", metadata=STARTS_OPTION)
+    #: "ipopt" (Ipopt alone) | "sqp" (sqpmethod, Ipopt where it fails)
+    solver: str = field(default=SOLVER, metadata=SOLVER_OPTION)
     samples: int | None = START_SAMPLES  #: contact samples of the starts' scan (None: the problem's)
 
     def __post_init__(self):

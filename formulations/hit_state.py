@@ -11,14 +11,14 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import evaluate
-from bat_opt.planners.base import get_planner, options_error, register
+from bat_opt.planners.base import cli_option, get_planner, options_error, register
 
-from formulations._nlp import DEFAULT_SOLVER, SOLVERS
-from formulations._solve import START_STRATEGIES, Start, best_of, collect_starts, frictionless_start, prepare
+from formulations._nlp import DEFAULT_SOLVER, SOLVER_OPTION, SOLVERS
+from formulations._solve import START_STRATEGIES, STARTS_OPTION, Start, best_of, collect_starts, frictionless_start, prepare
 
 NAME = "nlp"
 
@@ -28,8 +28,10 @@ class HitStateOptions:
     """Options of the fixed-time NLP."""
 
     hit_time: float | None = None      #: solve at this hit time [s] (None: task.hit_time, else the scan's)
-    starts: str = "branches"           #: multi-start strategy: "best" | "branches" | "all"
-    solver: str = DEFAULT_SOLVER       #: "sqp" (sqpmethod, Ipopt where it fails) | "ipopt" (Ipopt alone)
+    #: multi-start strategy: "best" | "branches" | "all"
+    starts: str = field(default="branches", metadata=STARTS_OPTION)
+    #: "sqp" (sqpmethod, Ipopt where it fails) | "ipopt" (Ipopt alone)
+    solver: str = field(default=DEFAULT_SOLVER, metadata=SOLVER_OPTION)
     samples: int | None = None         #: contact samples of the starts' discretisation (None: the problem's)
     max_hit_times: int | None = None   #: when scanning for the hit time: at most this many ...
     scan_from: float = 0.0             #: ... from this time on [s]

@@ -131,28 +131,42 @@ def problem_for(data: dict, combo: dict, name: str = ""):
         raise SweepError(f"--param {', '.join(f'{k}={toml_value(v)}' for k, v in combo.items())}: {e}") from None
 
 
-def run(data: dict, params, throws: int, seed: int, settings: LoopSettings, scheduler: str = SCHEDULER_LOCAL,
-        workers: int = 1, progress: bool = True, name: str = "", truth: str = "ideal") -> list[dict]:
+def run(data: dict, params, throws: int, seed: int, settings, scheduler: str = SCHEDULER_LOCAL,
+        workers: int = 1, progress: bool = True, name: str = "", truth: str = "ideal",
+        drop: float | None = None) -> list[dict]:
     """Simulate ``throws`` throws for every combination, drawn with ``seed`` around each
     combination's own problem (so the same throws wherever the swept keys do not change the
     throw, its object or the arm's reach; a swept ``throw.*`` key moves them); one row per
     combination with its values, the Table II summary and the success rate of planned throws
     with its 95 % interval. All throws of all combinations are tasks on the same scheduler.
     ``truth`` "realistic": each combination under its own problem's [sim] table
-    (:func:`bat_opt.sim.truth.with_truth`), so ``sim.*`` keys sweep the error sources."""
+    (:func:`bat_opt.sim.truth.with_truth`), so ``sim.*`` keys sweep the error sources; ``drop``
+    overrides the camera's drop probability under either truth.
+
+    ``settings`` is a LoopSettings or a sequence of them (the modes: plan-once, replan): with more
+    than one, every combination runs under each on the same throws, and each row's ``params``
+    also holds its ``mode``."""
+    runs = list(settings) if isinstance(settings, (list, tuple)) else [settings]
     check_truth(params, truth)
     combos = combinations(params)
     problems = [problem_for(data, c, name).with_task(hit_time=None) for c in combos]
-    tasks = [(P, h, settings if truth == "ideal" else with_truth(settings, P, seed, truth), seed * 1_000_003 + i, i,
-              False) for P in problems
-             for i, h in enumerate(random_hand_throws(np.random.default_rng(seed), throws, around=P))]
+    hands = [random_hand_throws(np.random.default_rng(seed), throws, around=P) for P in problems]
+
+    def under(S, P):
+        return S if truth == "ideal" and drop is None else with_truth(S, P, seed, truth, drop)
+
+    tasks = [(P, h, under(S, P), seed * 1_000_003 + i, i, False)
+             for S in runs for P, hand in zip(problems, hands) for i, h in enumerate(hand)]
     outcomes = run_tasks(throw_task, tasks, scheduler=scheduler, workers=workers, progress=progress, desc="sweep")
     rows = []
-    for j, combo in enumerate(combos):
-        out = outcomes[j * throws:(j + 1) * throws]
-        s = summarize(out, ", ".join(f"{k}={v}" for k, v in combo.items()))
-        k, n = s["table_ii"]["success"]["count"], s["planned"]
-        lo, hi = wilson(k, n)
-        rows.append({"params": combo, "planned": n, "throws": throws, "success": k,
-                     "success_rate": k / n if n else math.nan, "ci95": [lo, hi], "summary": s})
+    for r, S in enumerate(runs):
+        for j, combo in enumerate(combos):
+            first = (r * len(combos) + j) * throws
+            out = outcomes[first:first + throws]
+            values = {**combo, "mode": S.mode} if len(runs) > 1 else combo
+            s = summarize(out, ", ".join(f"{k}={v}" for k, v in values.items()))
+            k, n = s["table_ii"]["success"]["count"], s["planned"]
+            lo, hi = wilson(k, n)
+            rows.append({"params": values, "planned": n, "throws": throws, "success": k,
+                         "success_rate": k / n if n else math.nan, "ci95": [lo, hi], "summary": s})
     return rows

@@ -11,15 +11,16 @@ import sys
 import shutil
 import subprocess
 import tempfile
-from dataclasses import replace
 from pathlib import Path
 
 from bat_opt.errors import BatOptError
 from bat_opt.model.arm import ENERGY_MODELS
-from bat_opt.model.impact import IMPACT_MODELS
+from bat_opt.model.impact_models import IMPACT_MODELS
 from bat_opt.parallel import MAX_WORKERS, PROGRESS_ALWAYS, PROGRESS_INTERVAL, SCHEDULER_LOCAL, check_scheduler
-from bat_opt.planners import get_planner, planner_names
-from bat_opt.problem import SELECTIONS, SWING_MODELS, ProblemError, check_friction, default_problem, load_problem
+from bat_opt.planners import PlannerError, get_planner, make_options, planner_names
+from bat_opt.planners.base import cli_options
+from bat_opt.problem import (POLICIES, SELECTIONS, SWING_MODELS, ProblemError, check_friction, default_problem,
+                             load_problem)
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 #: stopped by Ctrl-C (SIGINT): 128 + 2, what a shell reports for a process that SIGINT ended
@@ -173,55 +174,136 @@ def planner_arg(p, help_=None):
                    help=help_ or "planner: " + ", ".join(planner_names()))
 
 
-def model_args(p):
-    """The problem settings a run may override: sampling, models, follow-through, swing model."""
-    p.add_argument("--samples", type=int, metavar="N",
-                   help="contact samples per hit time of a smooth shape (default: [planner] samples, 400)")
-    p.add_argument("--vertex-normals", type=int, metavar="N",
-                   help="polygon: normals per vertex (default: [planner] vertex_normals, 11)")
-    p.add_argument("--impact", choices=IMPACT_MODELS, help="impact model (overrides [model] impact)")
-    p.add_argument("--energy", choices=ENERGY_MODELS, help="energy model (overrides [model] energy)")
-    p.add_argument("--friction", type=float, metavar="MU",
-                   help="Coulomb coefficient between bat and object (overrides [task] friction; 0: frictionless)")
-    p.add_argument("--brake", action="store_true", default=None,
-                   help="only hits after which the arm can brake to rest inside its joint ranges ([planner] brake)")
-    p.add_argument("--selection", choices=SELECTIONS,
-                   help="choice among the feasible hit states: minimum energy, or 'robust', the least energy + "
-                        "w x expected squared miss at the target (overrides [planner] selection; docs/model.md, sec. 13)")
-    p.add_argument("--swing-model", choices=SWING_MODELS,
-                   help="(29) as printed ('paper') or with the jerk ramps ('jerk-limited'; overrides [model] swing)")
+#: the problem keys every subcommand that plans takes as flags, each declared once: (flag,
+#: table, key, help, argparse keywords). A value is checked by the problem's own schema (the
+#: error names the flag), so no bound is kept here; choices are the registries themselves.
+PROBLEM_FLAGS = (
+    ("--samples", "planner", "samples", "contact samples per hit time of a smooth shape",
+     {"type": int, "metavar": "N"}),
+    ("--vertex-normals", "planner", "vertex_normals", "polygon: normals per vertex", {"type": int, "metavar": "N"}),
+    ("--policy", "planner", "policy", "scan policy: earliest (Algorithm 1: the first hit time with a plan) or "
+     "min-energy (the least energy over the scanned hit times)", {"choices": POLICIES}),
+    ("--selection", "planner", "selection", "choice among the feasible hit states: minimum energy, or 'robust', "
+     "the least energy + w x expected squared miss at the target (docs/model.md, sec. 13)", {"choices": SELECTIONS}),
+    ("--brake", "planner", "brake", "only hits after which the arm can brake to rest inside its joint ranges",
+     {"action": "store_true", "default": None}),
+    ("--impact", "model", "impact", "impact model", {"choices": IMPACT_MODELS}),
+    ("--energy", "model", "energy", "energy model", {"choices": ENERGY_MODELS}),
+    ("--swing-model", "model", "swing", "(29) as printed ('paper') or with the jerk ramps ('jerk-limited')",
+     {"choices": SWING_MODELS}),
+    ("--friction", "task", "friction", "Coulomb coefficient between bat and object (0: frictionless)",
+     {"type": float, "metavar": "MU"}),
+)
+
+
+def _dest(flag: str) -> str:
+    return flag.lstrip("-").replace("-", "_")
+
+
+def model_args(p, skip=()):
+    """The problem keys a run may override (:data:`PROBLEM_FLAGS`, but those in ``skip``)."""
+    for flag, table, key, help_, kw in PROBLEM_FLAGS:
+        if flag not in skip:
+            p.add_argument(flag, **kw, help=f"{help_} (overrides [{table}] {key})")
+
+
+def planning_args(p):
+    """The flags of every subcommand that plans, the same everywhere: --hit-time, the planners'
+    own options (:func:`planner_option_args`) and the problem keys (:func:`model_args`)."""
+    hit_time_arg(p)
+    planner_option_args(p)
+    model_args(p)
+
+
+def planner_option_args(p):
+    """One flag per option a planner declares for the command line
+    (bat_opt.planners.base.cli_option): its choices and its help come from the planners."""
+    for opt in cli_options():
+        defaults = ", ".join(f"{name}: {value}" for name, value in opt.defaults.items())
+        p.add_argument(f"--{opt.name.replace('_', '-')}", choices=opt.choices or None, metavar=None,
+                       help=f"{opt.help}; an option of the planners {', '.join(opt.defaults)} (default: the "
+                            f"planner's, {defaults})")
+
+
+def planner_options(args, planners, flag_of_planners: str = "--planner") -> dict:
+    """The planner options given on the command line, as keyword arguments for the planners
+    ``planners``: each must be taken by at least one of them, and each taker must accept its value
+    (its ``Options`` validate it); the error names the flag."""
+    given = {}
+    for opt in cli_options():
+        value = getattr(args, opt.name, None)
+        if value is None:
+            continue
+        flag = f"--{opt.name.replace('_', '-')}"
+        takers = [n for n in planners if opt.name in get_planner(n).Options.__dataclass_fields__]
+        if not takers:
+            raise UsageError(f"{flag} {value}: does not apply to {flag_of_planners} {', '.join(planners)}, which take "
+                             f"no {opt.name} option (the planners that do: {', '.join(opt.defaults)})")
+        for name in takers:
+            try:
+                make_options(get_planner(name), **{opt.name: value})
+            except PlannerError as e:
+                raise UsageError(f"{flag} {value}: {e}") from None
+        given[opt.name] = value
+    return given
 
 
 def load(args):
-    """The problem of ``args`` (file or built-in default) with the command line's overrides,
-    each validated through the schema; a sampling flag the object's shape does not use is an
-    error (the flag would be silently ignored)."""
+    """The problem of ``args`` (file or built-in default) with the command line's overrides
+    (:func:`apply_overrides`)."""
     problem = load_problem(args.problem) if args.problem else default_problem()
-    settings = {}
+    return apply_overrides(args, problem)
+
+
+def given_overrides(args) -> dict:
+    """The problem keys the command line sets: {(table, key): (flag, value)}."""
+    out = {}
+    for flag, table, key, _, _ in PROBLEM_FLAGS:
+        value = getattr(args, _dest(flag), None)
+        if value is not None:
+            out[(table, key)] = (flag, value)
+    return out
+
+
+def apply_overrides(args, problem, strict: bool = True):
+    """``problem`` with the command line's :data:`PROBLEM_FLAGS` applied, each validated
+    through the schema (the error names the flag). A sampling flag the object's shape does not
+    use is an error (it would be silently ignored), unless ``strict`` is False (``compare``'s mixed
+    shapes: it applies where the shape uses it)."""
+    changes: dict[str, dict] = {}
     used = problem.object.shape.sampling
-    for flag, key in (("--samples", "samples"), ("--vertex-normals", "vertex_normals")):
-        value = getattr(args, key)
-        if value is None:
+    for (table, key), (flag, value) in given_overrides(args).items():
+        if key in ("samples", "vertex_normals") and key != used:
+            if strict:
+                raise UsageError(f"{flag} {value}: does not apply to shape = \"{problem.object.shape.kind}\", whose "
+                                 f"contacts are set by --{used.replace('_', '-')}")
             continue
-        if key != used:
-            raise UsageError(f"{flag} {value}: does not apply to shape = \"{problem.object.shape.kind}\", whose "
-                             f"contacts are set by --{used.replace('_', '-')}")
-        settings[key] = value
-    if getattr(args, "policy", None):
-        settings["policy"] = args.policy
-    if args.brake:
-        settings["brake"] = True
-    if getattr(args, "selection", None):
-        settings["selection"] = args.selection
-    if settings:
-        problem = as_flag(lambda: problem.with_settings(**settings), "planner", settings)
-    if args.impact or args.energy or args.swing_model:
-        problem = replace(problem, model=replace(problem.model, impact=args.impact or problem.model.impact,
-                                                 energy=args.energy or problem.model.energy,
-                                                 swing=args.swing_model or problem.model.swing))
-    if args.friction is not None:
-        problem = as_flag(lambda: problem.with_task(friction=args.friction), "task", {"friction": args.friction})
+        changes.setdefault(table, {})[key] = value
+    build = {"planner": lambda P, c: P.with_settings(**c), "model": lambda P, c: P.with_model(**c),
+             "task": lambda P, c: P.with_task(**c)}
+    for table, values in changes.items():
+        flags = {key: flag for (t, key), (flag, _) in given_overrides(args).items() if t == table}
+        problem = as_flag(lambda: build[table](problem, values), table, values, flags)
     return as_flag(lambda: check_friction(problem), "task", {"friction": problem.task.friction})
+
+
+def check_policy(args, problem, planner) -> None:
+    """--policy chooses among the hit times of a scan: refused where no scan runs (a planner that
+    does not scan, or a hit time fixed by --hit-time or by the file) or the planner's policy is
+    fixed."""
+    if args.policy is None:
+        return
+    fixed = getattr(planner, "policy", None)
+    if fixed and args.policy != fixed or not (planner.fixed_time or "policy" in planner.Options.__dataclass_fields__):
+        raise UsageError(f"--policy {args.policy}: does not apply to --planner {planner.name}"
+                         + (f", whose scan policy is {fixed}" if fixed else ", which does not scan hit times"))
+    if isinstance(args.hit_time, float):
+        raise UsageError(f"--policy {args.policy}: does not apply with --hit-time {args.hit_time:g}, which fixes the "
+                         f"hit time (the policy chooses among the hit times of a scan); give one or the other")
+    if problem.task.hit_time is not None:
+        raise UsageError(f"--policy {args.policy}: does not apply: {args.problem} fixes the hit time (task.hit_time = "
+                         f"{problem.task.hit_time:g}; the policy chooses among the hit times of a scan); give "
+                         f"--hit-time scan to scan")
 
 
 def as_flag(build, table, values, flags=None):
@@ -296,56 +378,60 @@ def check_distinct_outputs(*outputs, inputs=()) -> None:
         seen.append((flag, path, real))
 
 
-#: the NLP solvers a planner's ``solver`` option takes (formulations._nlp.SOLVERS; the CLI does
-#: not import the formulations, a test holds the two equal)
-SOLVER_CHOICES = ("sqp", "ipopt")
+#: the value of --hit-time that scans (drops a file's ``task.hit_time``)
+SCAN = "scan"
 
 
-def solver_arg(p):
-    """--solver sqp|ipopt, for the planners that take a ``solver`` option (the NLPs)."""
-    p.add_argument("--solver", choices=SOLVER_CHOICES,
-                   help="NLP solver: sqp (CasADi sqpmethod + qpOASES, Ipopt where it fails or ends above its "
-                        "start) or ipopt (Ipopt alone, the reference); default: the planner's (nlp: sqp, "
-                        "nlp-free-time: ipopt)")
-
-
-def check_solver(args, planners) -> None:
-    """--solver applies only if some planner takes a ``solver`` option."""
-    if args.solver is None:
-        return
-    if not any("solver" in get_planner(n).Options.__dataclass_fields__ for n in planners):
-        raise UsageError(f"--solver {args.solver}: does not apply to --planner(s) {', '.join(planners)}, "
-                         f"which run no NLP solver")
+def hit_time_value(text: str):
+    """argparse type of --hit-time: a time [s] (checked by the schema) or "scan"."""
+    if text == SCAN:
+        return SCAN
+    try:
+        return float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text}: must be a hit time in seconds, or '{SCAN}'") from None
 
 
 def hit_time_arg(p):
-    """--hit-time T, and --ignore-hit-time (plan as if the file set none)."""
-    p.add_argument("--hit-time", type=float, metavar="T",
-                   help="plan for this hit time [s] (default: [task] hit_time, else scan as Algorithm 1)")
-    ignore_hit_time_arg(p, "plan as if the problem file set no [task] hit_time: scan the hit times (Algorithm 1), "
-                           "or let a planner that chooses the hit time choose it")
+    """--hit-time T|scan, and --ignore-hit-time (the same as --hit-time scan)."""
+    p.add_argument("--hit-time", type=hit_time_value, metavar="T|scan",
+                   help="plan for this hit time [s], or 'scan': as if the problem file set no [task] hit_time "
+                        "(scan the hit times as Algorithm 1, or let a planner or the closed loop that chooses the "
+                        "hit time choose it) (default: [task] hit_time, else scan)")
+    p.add_argument("--ignore-hit-time", action="store_true", help="the same as --hit-time scan")
+
+
+def _scan_asked(args) -> bool:
+    """--hit-time scan or --ignore-hit-time (both at once: refused)."""
+    if args.ignore_hit_time and args.hit_time is not None:
+        what = ("replaces the file's hit time anyway" if isinstance(args.hit_time, float) else
+                "says the same")
+        raise UsageError(f"--ignore-hit-time: does not apply with --hit-time {args.hit_time}, which {what}; give one "
+                         f"or the other")
+    return args.ignore_hit_time or args.hit_time == SCAN
 
 
 #: why a closed-loop command (simulate, sweep) takes no hit time
 LOOP_CHOOSES_HIT_TIME = "the closed loop chooses the hit time itself (Algorithm 1)"
 
 
-def ignore_hit_time_arg(p, what=None):
-    """--ignore-hit-time: drop the problem file's ``task.hit_time`` (needs one to drop)."""
-    p.add_argument("--ignore-hit-time", action="store_true",
-                   help=what or "run a problem file that sets [task] hit_time (a setting of solve) without it: "
-                                f"{LOOP_CHOOSES_HIT_TIME}; without this flag such a file is refused")
-
-
 def check_loop_hit_time(args, hit_time, command: str) -> None:
     """The problem file's ``task.hit_time`` (``hit_time``, None if unset) cannot apply to a closed
-    loop: refused unless --ignore-hit-time says to drop it (which in turn needs a hit time to drop)."""
-    if hit_time is not None and not args.ignore_hit_time:
+    loop: refused unless --hit-time scan (or --ignore-hit-time) says to drop it (which in turn
+    needs a hit time to drop); a --hit-time T is refused."""
+    scan = _scan_asked(args)
+    if isinstance(args.hit_time, float):
+        raise UsageError(f"--hit-time {args.hit_time:g}: does not apply to {command}: {LOOP_CHOOSES_HIT_TIME}")
+    if hit_time is not None and not scan:
         raise UsageError(f"task.hit_time = {hit_time:g} ({args.problem}): does not apply to {command}: "
-                         f"{LOOP_CHOOSES_HIT_TIME}; remove hit_time from [task], or give --ignore-hit-time")
-    if hit_time is None and args.ignore_hit_time:
-        raise UsageError(f"--ignore-hit-time: does not apply: {args.problem or 'the built-in default problem'} sets "
+                         f"{LOOP_CHOOSES_HIT_TIME}; remove hit_time from [task], or give --hit-time scan")
+    if hit_time is None and scan:
+        raise UsageError(f"{_scan_flag(args)}: does not apply: {args.problem or 'the built-in default problem'} sets "
                          f"no [task] hit_time")
+
+
+def _scan_flag(args) -> str:
+    return "--ignore-hit-time" if args.ignore_hit_time else f"--hit-time {SCAN}"
 
 
 def _file_mode(path: Path) -> int:
@@ -427,26 +513,24 @@ def say(args, line: str) -> None:
 
 
 def apply_hit_time(args, problem, planner):
-    """``--hit-time`` into the problem's task (validated), if the planner takes a hit time; the
-    file's ``task.hit_time`` is refused by a planner that chooses the hit time itself."""
+    """``--hit-time`` into the problem's task (validated), if the planner takes a hit time;
+    ``--hit-time scan`` drops the file's; the file's ``task.hit_time`` is refused by a planner that
+    chooses the hit time itself."""
     takes = "hit_time" in planner.Options.__dataclass_fields__
-    if args.ignore_hit_time:
-        if args.hit_time is not None:
-            raise UsageError(f"--ignore-hit-time: does not apply with --hit-time {args.hit_time:g}, which replaces the "
-                             f"file's hit time anyway; give one or the other")
+    if _scan_asked(args):
         if problem.task.hit_time is None:
-            raise UsageError(f"--ignore-hit-time: does not apply: {args.problem or 'the built-in default problem'} "
+            raise UsageError(f"{_scan_flag(args)}: does not apply: {args.problem or 'the built-in default problem'} "
                              f"sets no [task] hit_time")
         return problem.with_task(hit_time=None)
     if args.hit_time is None:
         if problem.task.hit_time is not None and not takes:
             raise UsageError(f"task.hit_time = {problem.task.hit_time:g} ({args.problem}): does not apply to --planner "
                              f"{planner.name}, which chooses the hit time itself; remove hit_time from [task], or "
-                             f"give --ignore-hit-time")
+                             f"give --hit-time scan")
         return problem
     if not takes:
-        raise UsageError(f"--hit-time {args.hit_time}: does not apply to --planner {planner.name}, which chooses the "
-                         f"hit time itself")
+        raise UsageError(f"--hit-time {args.hit_time:g}: does not apply to --planner {planner.name}, which chooses "
+                         f"the hit time itself")
     return as_flag(lambda: problem.with_task(hit_time=args.hit_time), "task", {"hit_time": args.hit_time})
 
 

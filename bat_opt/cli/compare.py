@@ -9,12 +9,12 @@ import sys
 
 import numpy as np
 
-from bat_opt.cli.common import (EXIT_INTERRUPTED, EXIT_OK, MAX_RANDOM, UsageError, as_flag, bounded_int,
-                                check_distinct_outputs, check_output_path, check_plot_path, check_solver,
-                                check_workers, interrupted_line, progress_arg, progress_of, save, say, scheduler_args,
-                                seed_arg, solver_arg, write_file)
-from bat_opt.planners import get_planner, make_options, planner_names
-from bat_opt.problem import check_friction, load_problem
+from bat_opt.cli.common import (EXIT_INTERRUPTED, EXIT_OK, MAX_RANDOM, SCAN, UsageError, apply_overrides, as_flag,
+                                bounded_int, check_distinct_outputs, check_output_path, check_plot_path, check_workers,
+                                given_overrides, interrupted_line, planner_options, planning_args, progress_arg,
+                                progress_of, save, say, scheduler_args, seed_arg, write_file)
+from bat_opt.planners import get_planner, planner_names
+from bat_opt.problem import load_problem
 
 NAME = "compare"
 HELP = "run planners side by side on problems and random throws"
@@ -28,12 +28,7 @@ def add_arguments(p) -> None:
     seed_arg(p)
     p.add_argument("--planners", default="discretised,nlp", metavar="LIST",
                    help="comma-separated: " + ", ".join(planner_names()))
-    p.add_argument("--starts", metavar="STRATEGY",
-                   help="multi-start strategy of the planners that take one (the NLPs: best, branches, all; "
-                        "default: branches)")
-    p.add_argument("--friction", type=float, metavar="MU",
-                   help="Coulomb coefficient between bat and object for every problem (overrides [task] friction)")
-    solver_arg(p)
+    planning_args(p)
     scheduler_args(p)
     progress_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object (rows and summary)")
@@ -51,13 +46,7 @@ def run(args) -> int:
     if bad or not planners:
         raise UsageError(f"--planners {args.planners}: unknown {', '.join(bad) or 'empty list'}; "
                          f"choose from {', '.join(planner_names())}")
-    takes_starts = [n for n in planners if "starts" in get_planner(n).Options.__dataclass_fields__]
-    if args.starts is not None and not takes_starts:
-        raise UsageError(f"--starts {args.starts}: does not apply to --planners {', '.join(planners)}, which take no "
-                         f"multi-start strategy (the NLPs do)")
-    for name in takes_starts:  # the options are the planners' to validate
-        make_options(get_planner(name), starts=args.starts or "branches")
-    check_solver(args, planners)
+    options = planner_options(args, planners, "--planners")
     if args.seed and not args.random:   # (0 is also the default: a given --seed 0 cannot be told apart)
         raise UsageError(f"--seed {args.seed}: applies to --random only (it draws the random throws; the problem "
                          f"files are not random)")
@@ -70,13 +59,11 @@ def run(args) -> int:
     problems = [load_problem(p) for p in args.problems] + random_problems(args.random, args.seed)
     if not problems:
         raise UsageError("no problems: give PROBLEM.toml files or --random N")
-    if args.friction is not None:
-        mu = args.friction
-        problems = [as_flag(lambda: check_friction(p.with_task(friction=mu)), "task", {"friction": mu}) for p in problems]
+    problems = _with_flags(args, problems, planners)
     from bat_opt.parallel import Interrupted
 
     try:
-        rows, plans = compare.run(problems, planners, starts=args.starts or "branches", solver=args.solver,
+        rows, plans = compare.run(problems, planners, starts=options.get("starts", "branches"), solver=options.get("solver"),
                                   scheduler=args.scheduler, workers=args.workers, progress=progress_of(args))
         stopped = None
     except Interrupted as e:   # Ctrl-C: the summary of the problems done, and no files
@@ -114,3 +101,33 @@ def run(args) -> int:
         say(args, save(plot_region(first, t, plans=shown), args.plot))
     return EXIT_OK
 
+
+
+def _with_flags(args, problems, planners):
+    """Every problem with the planning flags applied: the problem keys (a sampling flag applies to
+    the problems whose shape it sets, and must apply to one), and --hit-time: T fixes every
+    problem's hit time (refused with a planner that chooses the hit time itself), scan drops the
+    files' hit times (and some file must set one)."""
+    for (_, key), (flag, value) in given_overrides(args).items():
+        if key in ("samples", "vertex_normals") and all(P.object.shape.sampling != key for P in problems):
+            raise UsageError(f"{flag} {value}: applies to none of the problems, whose shapes' contacts are set by "
+                             + " and ".join(sorted({'--' + P.object.shape.sampling.replace('_', '-') for P in problems})))
+    problems = [apply_overrides(args, P, strict=False) for P in problems]
+    scan = args.ignore_hit_time or args.hit_time == SCAN
+    if args.ignore_hit_time and args.hit_time is not None:
+        raise UsageError(f"--ignore-hit-time: does not apply with --hit-time {args.hit_time}; give one or the other")
+    if scan:
+        if all(P.task.hit_time is None for P in problems):
+            raise UsageError(f"--hit-time {SCAN}: does not apply: no problem sets a [task] hit_time")
+        return [P.with_task(hit_time=None) for P in problems]
+    if args.hit_time is not None:
+        choosers = [n for n in planners if "hit_time" not in get_planner(n).Options.__dataclass_fields__]
+        if choosers:
+            raise UsageError(f"--hit-time {args.hit_time:g}: does not apply to --planners {', '.join(choosers)}, which "
+                             f"choose the hit time themselves")
+        if args.policy is not None:
+            raise UsageError(f"--policy {args.policy}: does not apply with --hit-time {args.hit_time:g}, which fixes the "
+                             f"hit time (the policy chooses among the hit times of a scan); give one or the other")
+        t = args.hit_time
+        return [as_flag(lambda: P.with_task(hit_time=t), "task", {"hit_time": t}) for P in problems]
+    return problems

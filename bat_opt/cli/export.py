@@ -11,8 +11,8 @@ from dataclasses import replace
 
 from bat_opt import solve
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_distinct_outputs,
-                                check_output_path, check_parent, check_plot_path, fmt_vec, hit_time_arg, load,
-                                model_args, planner_arg, problem_arg, save, say, write_file)
+                                check_output_path, check_parent, check_plot_path, check_policy, fmt_vec, load,
+                                planner_arg, planner_options, planning_args, problem_arg, save, say, write_file)
 from bat_opt.planners import get_planner
 from bat_opt.trajectory import GENERATORS
 from bat_opt.trajectory.base import FOLLOWS
@@ -27,7 +27,6 @@ def add_arguments(p) -> None:
     """The options of ``bat-opt export``."""
     problem_arg(p)
     planner_arg(p)
-    hit_time_arg(p)
     p.add_argument("--generator", default="ruckig", choices=tuple(GENERATORS),
                    help="swing generator: ruckig (jerk-limited; plans with --swing-model jerk-limited unless one is "
                         "chosen), paper (the profile of (27)), toppra (time-optimal under torque limits)")
@@ -37,7 +36,7 @@ def add_arguments(p) -> None:
     p.add_argument("--out", metavar="FILE", help="output file, written atomically (default: standard output; npz "
                                                   "needs a file); for rosbag2 a new directory (must not exist)")
     p.add_argument("--plot", metavar="FILE", help="draw positions, velocities, accelerations and torques")
-    model_args(p)
+    planning_args(p)
 
 
 def run(args) -> int:
@@ -67,6 +66,8 @@ def run(args) -> int:
     problem = load(args)
     planner = get_planner(args.planner)
     problem = apply_hit_time(args, problem, planner)
+    check_policy(args, problem, planner)
+    options = planner_options(args, [args.planner])
     check_plot_path(args.plot)
     check_distinct_outputs(("--out", args.out), ("--plot", args.plot), inputs=[args.problem])
     # a generator that follows only one swing model (Ruckig: the jerk-limited (29)) gets plans made
@@ -77,7 +78,7 @@ def run(args) -> int:
     if needed and not chosen and problem.model.swing != needed:
         problem = replace(problem, model=replace(problem.model, swing=needed))
         note = f"planned with --swing-model {needed}: the {args.generator} swing follows only that model of (29)"
-    plan = solve(problem, args.planner)
+    plan = solve(problem, args.planner, **options)
     if not plan.ok:
         print(f"bat-opt: no plan to export ({plan.status.value}): {plan.reason}", file=sys.stderr)
         return EXIT_INFEASIBLE

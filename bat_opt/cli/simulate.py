@@ -9,13 +9,12 @@ from dataclasses import replace
 
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_OK, MAX_THROWS, UsageError, animate_arg,
                                 bounded_int, interrupted_line, progress_arg, progress_of,
-                                check_distinct_outputs, check_loop_hit_time, ignore_hit_time_arg,
-                                check_animation_path, check_plot_path, check_workers, planner_arg, problem_arg,
-                                save, save_animation, say, scheduler_args, seed_arg)
+                                check_distinct_outputs, check_loop_hit_time, check_policy, load, planner_options,
+                                planning_args, check_animation_path, check_plot_path, check_workers, planner_arg,
+                                problem_arg, save, save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
 from bat_opt.sim import MODES, TRUTHS
 from bat_opt.planners import get_planner, planner_names
-from bat_opt.problem import default_problem, load_problem
 
 NAME = "simulate"
 HELP = "closed-loop batting: camera, Kalman filter, Algorithm 1 (Table II)"
@@ -36,7 +35,7 @@ def add_arguments(p) -> None:
                    help="ideal: the truth is the filter's flight model, the camera's noise and the commanded hit "
                         "plus the actuation noise; realistic: adds the problem's [sim] error sources (per-throw "
                         "drag, Magnus lift, camera latency, calibration, jitter, drops; docs/truth.md)")
-    ignore_hit_time_arg(p)
+    planning_args(p)
     p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
     p.add_argument("--drop", type=float, default=None, metavar="P",
                    help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
@@ -65,10 +64,12 @@ def run(args) -> int:
     check_plot_path(args.plot)
     animation = _check_animate(args)
     check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate), inputs=[args.problem])
-    problem = load_problem(args.problem) if args.problem else default_problem()
+    problem = load(args)
     check_loop_hit_time(args, problem.task.hit_time, NAME)
-    if problem.task.hit_time is not None:   # --ignore-hit-time: the loop chooses
+    if problem.task.hit_time is not None:   # --hit-time scan: the loop chooses
         problem = replace(problem, task=replace(problem.task, hit_time=None))
+    check_policy(args, problem, get_planner(args.planner))
+    planner_options(args, [args.planner])   # the loop's planners take none: a given one is refused
     from bat_opt.sim.world import nominal_hit_point
 
     try:

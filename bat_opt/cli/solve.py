@@ -5,12 +5,10 @@ from __future__ import annotations
 import json
 
 from bat_opt import solve
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, animate_arg, apply_hit_time,
-                                check_animation_path, check_distinct_outputs, check_plot_path, check_solver, fmt_vec,
-                                hit_time_arg, load, model_args, planner_arg, problem_arg, save, save_animation, say,
-                                solver_arg)
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, animate_arg, apply_hit_time, check_animation_path,
+                                check_distinct_outputs, check_plot_path, check_policy, fmt_vec, load, planner_arg,
+                                planner_options, planning_args, problem_arg, save, save_animation, say)
 from bat_opt.planners import get_planner
-from bat_opt.problem import POLICIES
 
 NAME = "solve"
 HELP = "plan one hit and re-simulate it"
@@ -20,10 +18,7 @@ def add_arguments(p) -> None:
     """The options of ``bat-opt solve``."""
     problem_arg(p)
     planner_arg(p)
-    hit_time_arg(p)
-    solver_arg(p)
-    p.add_argument("--policy", choices=POLICIES, help="scan policy (default: [planner] policy, earliest)")
-    model_args(p)
+    planning_args(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="draw the batting configuration (Figs. 6b, 7)")
     animate_arg(p, "animate the plan: the arm from rest through the swing, the hit and the follow-through "
@@ -89,34 +84,17 @@ def _human(problem, plan) -> str:
     return "\n".join(lines)
 
 
-def _check_policy(args, problem, planner) -> None:
-    """--policy chooses among the hit times of a scan: refused where no scan runs (a planner that
-    does not scan, or a hit time fixed by --hit-time or by the file) or its policy is fixed."""
-    fixed = getattr(planner, "policy", None)
-    if fixed and args.policy != fixed or not (planner.fixed_time or "policy" in planner.Options.__dataclass_fields__):
-        raise UsageError(f"--policy {args.policy}: does not apply to --planner {args.planner}"
-                         + (f", whose scan policy is {fixed}" if fixed else ", which does not scan hit times"))
-    if args.hit_time is not None:
-        raise UsageError(f"--policy {args.policy}: does not apply with --hit-time {args.hit_time:g}, which fixes the "
-                         f"hit time (the policy chooses among the hit times of a scan); give one or the other")
-    if problem.task.hit_time is not None:
-        raise UsageError(f"--policy {args.policy}: does not apply: {args.problem} fixes the hit time (task.hit_time = "
-                         f"{problem.task.hit_time:g}; the policy chooses among the hit times of a scan); give "
-                         f"--ignore-hit-time to scan")
-
-
 def run(args) -> int:
     """Plan one hit, print it (a summary or --json), and draw it with --plot."""
     problem = load(args)
     planner = get_planner(args.planner)
     problem = apply_hit_time(args, problem, planner)
-    if args.policy:
-        _check_policy(args, problem, planner)
-    check_solver(args, [args.planner])
+    check_policy(args, problem, planner)
+    options = planner_options(args, [args.planner])
     check_plot_path(args.plot)
     animation = check_animation_path(args.animate)
     check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate), inputs=[args.problem])
-    plan = solve(problem, args.planner, **({"solver": args.solver} if args.solver else {}))
+    plan = solve(problem, args.planner, **options)
     if args.json:
         print(json.dumps({"problem": problem.name, **plan.to_dict()}, indent=2))
     else:

@@ -7,14 +7,13 @@ import io
 import json
 from pathlib import Path
 
-from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, bounded_int, check_distinct_outputs,
-                                check_loop_hit_time, check_output_path, check_plot_path, check_workers,
-                                ignore_hit_time_arg, planner_arg, problem_arg, progress_arg, progress_of, save, say,
-                                scheduler_args, seed_arg,
-                                write_file)
+from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, apply_overrides, bounded_int, check_distinct_outputs,
+                                check_loop_hit_time, check_output_path, check_plot_path, check_policy, check_workers,
+                                given_overrides, planner_arg, planner_options, planning_args, problem_arg,
+                                progress_arg, progress_of, save, say, scheduler_args, seed_arg, write_file)
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, planner_names
-from bat_opt.problem import DEFAULT_NAME, problem_data
+from bat_opt.problem import DEFAULT_NAME, problem_data, problem_from_dict
 from bat_opt.sim import MODES, TRUTHS
 
 NAME = "sweep"
@@ -30,12 +29,17 @@ def add_arguments(p) -> None:
     p.add_argument("--throws", type=bounded_int("--throws", 1, MAX_THROWS), default=100, metavar="N",
                    help="hand throws per combination (the same throws for every combination)")
     seed_arg(p)
-    p.add_argument("--mode", default="plan-once", choices=MODES, help="closed-loop mode")
+    p.add_argument("--mode", default="both", choices=(*MODES, "both"),
+                   help="closed-loop mode, as simulate's: plan-once, replan, or both (each combination under each "
+                        "mode on the same throws; the rows' params then hold the mode)")
     p.add_argument("--truth", default="ideal", choices=TRUTHS,
                    help="the simulated truth (bat-opt simulate --truth); realistic: sim.* keys sweep its error sources "
                         "(refused under ideal, which has none)")
-    ignore_hit_time_arg(p)
+    p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
+    p.add_argument("--drop", type=float, default=None, metavar="P",
+                   help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
     planner_arg(p, "planner of each frame: one that can spread its scan over camera frames")
+    planning_args(p)
     scheduler_args(p)
     progress_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -50,6 +54,8 @@ def run(args) -> int:
 
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
+    if args.drop is not None and not 0.0 <= args.drop < 1.0:
+        raise UsageError(f"--drop {args.drop}: must be in [0, 1)")
     check_workers(args)
     if not get_planner(args.planner).incremental_scan:
         closed = [n for n in planner_names() if get_planner(n).incremental_scan]
@@ -65,22 +71,29 @@ def run(args) -> int:
         raise UsageError(str(e)) from None
     data = problem_data(args.problem)
     name = DEFAULT_NAME if args.problem is None else Path(args.problem).stem
+    data = _with_overrides(args, data, params, name)
     try:
         for combo in sweep.combinations(params):   # every combination validated before any work
             hit_time = sweep.problem_for(data, combo, name).task.hit_time   # (task.hit_time is not swept)
         check_loop_hit_time(args, hit_time, NAME)
-        settings = LoopSettings(mode=args.mode, planner=args.planner)
+        modes = ("plan-once", "replan") if args.mode == "both" else (args.mode,)
+        settings = [(LoopSettings.noiseless if args.noiseless else LoopSettings)(mode=m, planner=args.planner)
+                    for m in modes]
         rows = sweep.run(data, params, args.throws, args.seed, settings, scheduler=args.scheduler,
-                         workers=args.workers, name=name, truth=args.truth, progress=progress_of(args))
+                         workers=args.workers, name=name, truth=args.truth, drop=args.drop,
+                         progress=progress_of(args))
     except sweep.SweepError as e:
         raise UsageError(str(e)) from None
     if args.json:
         print(json.dumps(json_value({"problem": name, "seed": args.seed, "mode": args.mode, "planner": args.planner,
+                                     **({"noiseless": True} if args.noiseless else {}),
+                                     **({"drop": args.drop} if args.drop is not None else {}),
                                      **({"truth": args.truth} if args.truth != "ideal" else {}),
                                      "throws": args.throws, "rows": rows}), indent=2))
     else:
-        print(f"problem   {name}: {args.throws} throws per combination, seed {args.seed}, {args.mode}, "
-              f"planner {args.planner}" + (f", truth {args.truth}" if args.truth != "ideal" else ""))
+        print(f"problem   {name}: {args.throws} throws per combination, seed {args.seed}, {' and '.join(modes)}, "
+              f"planner {args.planner}" + (f", truth {args.truth}" if args.truth != "ideal" else "")
+              + (" (noiseless)" if args.noiseless else ""))
         from bat_opt.sim.closed_loop import planned_text, success_text
 
         for r in rows:   # success over the planned throws, the planned fraction beside it (simulate's)
@@ -88,7 +101,7 @@ def run(args) -> int:
                   f"{planned_text(r['planned'], r['throws']):<18} success {success_text(r['success'], r['planned'])}")
     if csv_path is not None:
         buf = io.StringIO()
-        names = [p.name for p in params]
+        names = list(rows[0]["params"]) if rows else [p.name for p in params]
         w = csv.writer(buf, lineterminator="\n")
         w.writerow([*names, "throws", "planned", "success", "success_rate", "ci95_low", "ci95_high"])
         for r in rows:
@@ -99,5 +112,25 @@ def run(args) -> int:
     if args.plot:
         from bat_opt.plotting.sweep import plot_sweep
 
-        say(args, save(plot_sweep(rows, [p.name for p in params]), args.plot))
+        say(args, save(plot_sweep(rows, [p.name for p in params], series=("mode",) if len(modes) > 1 else ()),
+                       args.plot))
     return EXIT_OK
+
+
+def _with_overrides(args, data: dict, params, name: str) -> dict:
+    """The problem's tables with the command line's planning flags written in, each validated
+    against the problem first (the error names the flag); a flag on a key that a --param sweeps is
+    refused (one of the two would be silently ignored)."""
+    given = given_overrides(args)
+    swept = {p.name for p in params}
+    for (table, key), (flag, value) in given.items():
+        if f"{table}.{key}" in swept:
+            raise UsageError(f"{flag} {value}: --param {table}.{key} sweeps the same key; give one or the other")
+    base = problem_from_dict(data, name=name)
+    checked = apply_overrides(args, base)
+    check_policy(args, checked.with_task(hit_time=None), get_planner(args.planner))
+    planner_options(args, [args.planner])   # the loop's planners take none: a given one is refused
+    tables = {t: dict(v) if isinstance(v, dict) else v for t, v in data.items()}
+    for (table, key), (_, value) in given.items():
+        tables.setdefault(table, {})[key] = value
+    return tables

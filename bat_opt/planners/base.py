@@ -134,6 +134,41 @@ def make_options(planner: Planner, **values):
     return planner.Options(**{k: v for k, v in values.items() if v is not None})
 
 
+def cli_option(help_: str, choices=()) -> dict:
+    """The ``metadata`` of an ``Options`` field that the command line offers as ``--NAME`` on
+    every subcommand that plans (``help_`` its one-line help, ``choices`` its values, if a fixed
+    set): ``starts: str = field(default="best", metadata=cli_option("...", ("best", "all")))``."""
+    return {"cli": {"help": help_, "choices": tuple(choices)}}
+
+
+@dataclasses.dataclass(frozen=True)
+class CliOption:
+    """A planner option offered on the command line: its name, help and choices (the union over
+    the planners that declare it, in their order), and each declaring planner's default."""
+
+    name: str
+    help: str
+    choices: tuple
+    defaults: dict   #: planner name -> its default
+
+
+def cli_options(names=None) -> list[CliOption]:
+    """The options the planners ``names`` (default: every registered and installed planner)
+    declare for the command line with :func:`cli_option`, in order of first declaration."""
+    found: dict[str, CliOption] = {}
+    for name in (planner_names() if names is None else names):
+        planner = get_planner(name)
+        for f in dataclasses.fields(planner.Options):
+            meta = f.metadata.get("cli")
+            if meta is None:
+                continue
+            known = found.get(f.name)
+            choices = tuple(dict.fromkeys([*(known.choices if known else ()), *meta["choices"]]))
+            defaults = {**(known.defaults if known else {}), planner.name: f.default}
+            found[f.name] = CliOption(f.name, known.help if known else meta["help"], choices, defaults)
+    return list(found.values())
+
+
 def options_error(planner_name: str, option: str, value, want: str) -> PlannerError:
     """The error for one invalid option value."""
     return PlannerError(f"planner {planner_name!r}: option {option} = {value!r}: {want}")

@@ -59,7 +59,7 @@ def _numeric(xs) -> bool:
     return all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs)
 
 
-def plot_sweep(rows, names) -> Figure:
+def plot_sweep(rows, names, series=()) -> Figure:
     """One column per swept parameter ``names``: the success rate of the planned throws [%] of
     every combination against that parameter's value, with its 95 % Wilson interval as error bars
     (top), and the fraction of the throws that had a plan [%] (bottom); the other parameters'
@@ -67,13 +67,14 @@ def plot_sweep(rows, names) -> Figure:
     a category axis) and moved sideways by a little (:data:`DODGE`) so that equal values do not
     hide one another. A legend names a
     series in the first panel where it has a point; a series without any point is in no legend.
-    ``rows`` are bat_opt.analysis.sweep.run's."""
+    ``rows`` are bat_opt.analysis.sweep.run's; ``series`` names keys of their params that are not
+    swept parameters but still tell series apart (the ``mode`` of a sweep under both modes)."""
     fig = Figure(figsize=(5.0 * len(names), 5.6), layout="constrained")
     axes = fig.subplots(2, len(names), squeeze=False, sharex="col", height_ratios=(2.0, 1.0))
     values = {name: _distinct(r["params"][name] for r in rows) for name in names}
     for col, name in enumerate(names):
         top, bottom = axes[0][col], axes[1][col]
-        others = [n for n in names if n != name]
+        others = [n for n in names if n != name] + [n for n in series if n not in names]
         groups = {}
         for r in rows:
             groups.setdefault(tuple(r["params"][o] for o in others), []).append(r)
@@ -115,6 +116,6 @@ def plot_sweep(rows, names) -> Figure:
                 ax.legend(fontsize=7)
     fig.suptitle(f"success (< 0.1 m from the target) of the planned throws with 95 % Wilson intervals,\n"
                  f"and the fraction of the throws planned; {rows[0]['throws']} throws each"
-                 + ("; series moved sideways a little to stay apart" if len(names) > 1 else ""),
+                 + ("; series moved sideways a little to stay apart" if len(names) > 1 or series else ""),
                  fontsize=9)
     return fig

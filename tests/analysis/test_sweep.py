@@ -2,6 +2,7 @@
 CLI's table, CSV and plot. Catches: a grid that drops the last value, a sweep that does not set
 the key it names (every row identical), an interval that is the naive normal one."""
 
+import json
 import math
 import re
 
@@ -55,7 +56,8 @@ def test_the_sweep_command_prints_writes_and_plots(capsys, tmp_path):
     """A crawling arm (Omega 0.01 rad/s) plans nothing, the Table I arm plans most throws: the two
     rows must differ, so a sweep that does not set the key it names is caught."""
     argv = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--param",
-            "arm.omega=[0.01,0.01];[0.85,5.0]", "--throws", "3", "--seed", "1", "--csv", tmp_path / "s.csv", "--plot", tmp_path / "s.png"]
+            "arm.omega=[0.01,0.01];[0.85,5.0]", "--throws", "3", "--seed", "1", "--mode", "plan-once",
+            "--csv", tmp_path / "s.csv", "--plot", tmp_path / "s.png"]
     code, out, err = run_cli(capsys, *argv)
     assert code == 0, err
     lines = (tmp_path / "s.csv").read_text().splitlines()
@@ -71,3 +73,30 @@ def test_integer_ranges_and_the_hit_time_key():
     assert parse_param("task.restitution=0:1:3").values == (0, 0.5, 1.0)
     with pytest.raises(SweepError, match="the closed loop chooses the hit time itself"):
         combinations([parse_param("task.hit_time=0.3,0.5")])
+
+
+def test_a_sweep_under_both_modes_is_the_two_single_mode_sweeps(capsys, tmp_path):
+    """--mode both (the default, as simulate's) runs every combination under plan-once and replan
+    on the same throws: its rows are exactly those of the two single-mode sweeps, each tagged with
+    its mode (bugs caught: the outcomes of one mode sliced into the other's rows, other throws per
+    mode, a mode column missing from the CSV)."""
+    base = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--param", "task.restitution=0.5,0.9",
+            "--throws", "3", "--seed", "4", "--json"]
+    rows = {}
+    for mode in ("both", "plan-once", "replan"):
+        code, out, err = run_cli(capsys, *base, "--mode", mode)
+        assert code == 0, err
+        rows[mode] = json.loads(out)["rows"]
+    both = rows["both"]
+    assert [r["params"]["mode"] for r in both] == ["plan-once", "plan-once", "replan", "replan"]
+    assert all(r["planned"] > 0 for r in both)   # the rows compared hold plans, not only zeros
+    for r in both:
+        mode = r["params"]["mode"]
+        single = next(x for x in rows[mode] if x["params"]["task.restitution"] == r["params"]["task.restitution"])
+        assert "mode" not in single["params"]
+        assert (r["planned"], r["success"], r["throws"]) == (single["planned"], single["success"], single["throws"])
+        assert r["summary"]["table_ii"] == single["summary"]["table_ii"]
+    code, _, err = run_cli(capsys, *base[:-1], "--csv", tmp_path / "b.csv")
+    assert code == 0, err
+    lines = (tmp_path / "b.csv").read_text().splitlines()
+    assert lines[0].startswith("task.restitution,mode,throws") and len(lines) == 5

@@ -179,7 +179,7 @@ def test_bad_input_exit_2(capsys, tmp_path, text, key, words):
     (["solve", "/nonexistent/p.toml"], "cannot read"),
     (["solve", "--plot", "out.xyz"], "unknown image format"),
     (["poses", "--time", "0.001"], "--time 0.001"),
-    (["solve", "--solver", "ipopt"], "--solver ipopt: does not apply to --planner(s) discretised"),
+    (["solve", "--solver", "ipopt"], "--solver ipopt: does not apply to --planner discretised"),
     (["solve", "--planner", "nlp", "--solver", "snopt"], "argument --solver: invalid choice: 'snopt'"),
     (["compare", "--random", "1", "--planners", "discretised", "--solver", "sqp"], "--solver sqp: does not apply"),
 ])

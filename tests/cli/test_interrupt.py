@@ -135,7 +135,8 @@ def test_ctrl_c_in_compare_reports_the_problems_done(tmp_path):
 
 def test_ctrl_c_in_sweep_says_how_many_throws_were_done(tmp_path):
     code, out, err, seen, pgid = _interrupt_after_first_task(
-        ["sweep", "--param", "task.restitution=0.5,0.9", "--throws", "40", "--workers", "2"], tmp_path)
+        ["sweep", "--param", "task.restitution=0.5,0.9", "--throws", "40", "--mode", "plan-once", "--workers", "2"],
+        tmp_path)
     assert code == 130 and out == ""
     done, total, _ = _interrupted_line(err, "throws")
     assert total == 80 and seen <= done < total

@@ -73,7 +73,8 @@ PLAIN = re.compile(r"progress  (.+): (\d+)/(\d+) done after \d+ s(, about \d+ s 
 @pytest.mark.parametrize("argv, desc, total", [
     (["simulate", "--throws", "2", "--mode", "plan-once"], "plan-once", 2),
     (["compare", "--random", "3", "--planners", "discretised"], "compare", 3),
-    (["sweep", "--param", "task.restitution=0.5,0.9", "--throws", "1"], "sweep", 2),
+    (["sweep", "--param", "task.restitution=0.5,0.9", "--throws", "1", "--mode", "plan-once"], "sweep", 2),
+    (["sweep", "--param", "task.restitution=0.5,0.9", "--throws", "1"], "sweep", 4),   # both modes: 2 x 2
 ])
 def test_progress_forces_plain_lines_where_standard_error_is_a_log(argv, desc, total):
     """With --progress and standard error redirected: plain lines, no carriage-return bar, the

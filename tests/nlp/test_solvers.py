@@ -163,12 +163,18 @@ def test_free_time_agrees_with_ipopt_on_the_default_problem():
     assert ip.solver == "Ipopt"
 
 
-def test_the_cli_offers_the_formulations_solvers():
-    """Bug caught: a solver added to formulations._nlp.SOLVERS that --solver does not offer (the
-    CLI keeps its own copy so that its start-up need not import CasADi)."""
-    from bat_opt.cli.common import SOLVER_CHOICES
+def test_the_cli_offers_the_formulations_solvers_and_starts():
+    """--solver and --starts are declared by the planners (their Options' metadata), so every
+    subcommand that plans offers exactly formulations._nlp.SOLVERS and START_STRATEGIES (bugs
+    caught: a solver added to SOLVERS that --solver refuses; a list kept in the CLI drifting)."""
+    from bat_opt.cli import build_parser
 
-    assert tuple(SOLVER_CHOICES) == tuple(_nlp.SOLVERS)
+    parser = build_parser()
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    for command in ("solve", "export", "compare", "simulate", "sweep"):
+        actions = {a.dest: a for a in sub.choices[command]._actions}
+        assert tuple(actions["solver"].choices) == tuple(_nlp.SOLVERS), command
+        assert tuple(actions["starts"].choices) == tuple(_solve.START_STRATEGIES), command
 
 
 def test_building_the_sqp_solver_prints_nothing(capfd):

@@ -109,7 +109,8 @@ def test_sweep_prints_the_interval_once_with_the_planned_fraction(run, tmp_path)
     code, out, err = run("sweep", "--param", "task.restitution=0.8,0.85", "--throws", "2", "--plot", png)
     assert code == 0, err
     rows = [line for line in out.splitlines() if line.lstrip().startswith("task.restitution=")]
-    assert len(rows) == 2
+    assert len(rows) == 4   # 2 values x the default --mode both (plan-once, replan), each row naming its mode
+    assert sum("mode=plan-once" in line for line in rows) == 2 and sum("mode=replan" in line for line in rows) == 2
     pattern = (r"planned (\d+)/2 \((\d+\.\d) %\) +success (?:(\d+)/(\d+) = (\d+\.\d) % "
                r"\[(\d+\.\d), (\d+\.\d)\]|none planned)$")
     for line in rows:
