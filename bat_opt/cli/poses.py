@@ -17,7 +17,7 @@ def add_arguments(p) -> None:
     """The options of ``bat-opt poses``."""
     problem_arg(p)
     p.add_argument("--time", type=float, required=True, metavar="T", help="hit time [s]")
-    model_args(p)
+    model_args(p, skip=("--policy",))   # poses scans no hit times: no policy to choose
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="draw the Fig. 5-style feasible poses over a range of times")
     p.add_argument("--plot-times", type=float, nargs=3, metavar=("START", "END", "COUNT"),
