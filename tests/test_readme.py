@@ -1,7 +1,8 @@
-"""The README's problem-file reference is the schema: it lists every key the schema accepts, its
-uncommented lines are the built-in default problem, and each commented line is valid TOML when
-uncommented. Catches: a key added to the schema but not documented, documented values that drift
-from the default, reference lines a user cannot paste."""
+"""The problem-file reference (docs/problem-files.md) is the schema: it lists every key the schema
+accepts, its uncommented lines are the built-in default problem, and each commented line is valid
+TOML when uncommented. The README's quick start is what CI runs, with the lock. Catches: a key
+added to the schema but not documented, documented values that drift from the default, reference
+lines a user cannot paste, a quick start CI does not prove."""
 
 import re
 import tomllib
@@ -12,7 +13,9 @@ from bat_opt import problem as schema
 from conftest import ROOT
 
 README = (ROOT / "README.md").read_text()
-BLOCK = re.search(r"```toml\n(\[object\].*?)```", README, re.S).group(1)
+#: the problem-file reference: the page that holds the full schema, every key written out
+REFERENCE = (ROOT / "docs" / "problem-files.md").read_text()
+BLOCK = re.search(r"```toml\n(\[object\].*?)```", REFERENCE, re.S).group(1)
 
 
 def test_the_reference_lists_every_key_of_the_schema():
