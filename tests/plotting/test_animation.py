@@ -16,7 +16,7 @@ from bat_opt import default_problem, solve
 from bat_opt.plotting import animation
 from bat_opt.trajectory.commands import build_commands
 
-#: the documented timing (README, --help): 25 frames per second, 5x slower than real time
+#: the documented timing (docs/animations.md, --help): 25 frames per second, 5x slower than real time
 DOC_FPS, DOC_SLOWDOWN, DOC_TAIL = 25, 5, 0.1
 SMALL_DPI = 30
 ORANGE = np.array([255, 127, 14])     # tab:orange, the bat
@@ -57,7 +57,7 @@ def frames_rgb(path):
 
 
 def test_the_documented_timing_is_the_code_and_the_help():
-    """Bug caught: --help or the README promising another frame rate or slow-motion factor than
+    """Bug caught: --help or docs/animations.md promising another frame rate or slow-motion factor than
     the clip is made with (the CLI states them without importing matplotlib)."""
     from bat_opt.cli import build_parser
 
