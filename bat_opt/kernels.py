@@ -17,7 +17,7 @@ with ctypes. On by default; ``BAT_OPT_KERNELS=0`` keeps the numpy path, and with
 (or when compiling fails) the kernel functions return None and the numpy path runs
 (:data:`last_failure` says why).
 
-How the two paths differ, both measured (README, "Compiled kernels"):
+How the two paths differ, both measured (docs/measurements/2026-12-15-speed.md, "Compiled kernels"):
 
 - the C math library's arccos, arctan2, hypot and cube root differ from numpy's own SIMD ones in
   the last bit, so values agree to 1e-15 (poses) and 1e-14 (rates) relative, and a near-double

@@ -114,7 +114,7 @@ class Plan:
         return self.status.ok
 
     def to_dict(self) -> dict:
-        """The JSON form (README, "bat-opt solve --json")."""
+        """The JSON form (docs/cli.md, ``solve --json``)."""
         f = json_value
         vec = lambda v: [f(float(x)) for x in v]
         d = {

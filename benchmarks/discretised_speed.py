@@ -13,7 +13,7 @@ Each is run once to warm up and then RUNS times; the table gives the median, the
 percentile and the interquartile range of the wall time (time.perf_counter around
 bat_opt.planners.discretised.plan, which includes re-simulating and checking the plan), with the
 compiled kernels (bat_opt.kernels, the default) and with numpy (BAT_OPT_KERNELS=0), one after the
-other. It prints a markdown table for the README.
+other. It prints a markdown table for docs/measurements/ (2026-12-15-speed.md has the last).
 """
 
 import os

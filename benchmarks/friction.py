@@ -1,4 +1,4 @@
-"""What Coulomb friction at the bat does to the plans (README, "Friction at the bat").
+"""What Coulomb friction at the bat does to the plans (docs/friction.md; the numbers: docs/measurements/2026-12-15-friction.md).
 
 Part 1, planning: the examples and 300 seeded random problems (seed 11), each planned by the
 discretised planner, the fixed-time NLP and the free-time NLP at mu = 0, 0.1, 0.3 and 0.5: how
@@ -102,7 +102,7 @@ def planning(workers):
     return results
 
 
-#: Part 2's table header: success over the planned throws (Table II's count, as in the README's
+#: Part 2's table header: success over the planned throws (Table II's count, as in the docs'
 #: Table II and simulate), the planned fraction beside it
 CLOSED_LOOP_HEADER = ("| object | mu_true | planner assumes | planned | success of planned [95 % CI] | close | "
                       "missed target | missed object | no plan | misses charged to the impact model |")
@@ -160,7 +160,7 @@ def closed_loop(throws, workers, figure, seed=0):
 
 def curve_from_table(text: str) -> tuple[dict, int]:
     """Part 2's points, {(object, mu_true, "knows mu" | "assumes 0"): (rate, lo, hi)}, and the throws
-    a row, read back from a table this script printed (the README's copy, say): the figure can be
+    a row, read back from a table this script printed (docs/measurements/2026-12-15-friction.md, say): the figure can be
     redrawn without re-running the 500-throw rows."""
     from bat_opt.sim.closed_loop import wilson
 
@@ -210,7 +210,7 @@ def main(argv=None):
     ap.add_argument("--throws", type=int, default=4 if QUICK else 500)
     ap.add_argument("--figure", default=None, help="PNG of the ball's success against mu_true (Part 2)")
     ap.add_argument("--figure-from", type=Path, default=None, metavar="TABLE.md",
-                    help="redraw --figure from a Part 2 table this script printed (the README, say), no run")
+                    help="redraw --figure from a Part 2 table this script printed (docs/measurements/2026-12-15-friction.md, say), no run")
     args = ap.parse_args(argv)
     if args.figure_from:
         curve, throws = curve_from_table(args.figure_from.read_text())

@@ -189,7 +189,7 @@ CHOICES = (("min-energy", "min-energy", "earliest", MODES), ("robust", "robust",
            ("min-energy, look-ahead", "min-energy", "min-energy", ("replan",)),
            ("robust, look-ahead", "robust", "min-energy", ("replan",)))
 #: the hexagon's robust choice again with the robust cost's tracking error sized to what MuJoCo's
-#: arm shows at the hexagon's touch (theta2 27-43 mrad, theta2_dot up to 0.28 rad/s off; README):
+#: arm shows at the hexagon's touch (theta2 27-43 mrad, theta2_dot up to 0.28 rad/s off; docs/measurements/2026-12-15-truth-table.md):
 #: does a larger tracking covariance make robust selection help it? (replan, hexagon only)
 SIZED = ("robust, tracking sized", "robust", "earliest", ("replan",))
 SIZED_ARM_STD = (7e-3, 35e-3, 0.06, 0.2)

@@ -5,7 +5,7 @@ a noisy 150 fps camera and the arm's actuation errors (bat_opt.sim.world), estim
 (bat_opt.sim.estimation) and batted by Algorithm 1 (bat_opt.sim.closed_loop) in both modes: plan-once (the
 paper) and replan (re-plan the hit state every frame until the swing can no longer change). The
 summary is counted in the categories of the paper's Table II; `bat-opt simulate` runs the same at
-scale (see the README for 500 throws per object, planner and mode).
+scale (see docs/measurements/ for 500 throws per object, planner and mode).
 
 Run: MPLBACKEND=Agg python examples/03_closed_loop.py [N_THROWS]
 """
