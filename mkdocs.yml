@@ -36,7 +36,12 @@ plugins:
         python:
           paths: [.]
           options:
+            extensions:
+              - mkdocs_hooks.py:CommentDocstrings
             docstring_style: sphinx
+            merge_init_into_class: true
+            show_signature_annotations: true
+            separate_signature: true
             show_source: false
             show_root_heading: false
             show_root_toc_entry: false

@@ -75,3 +75,28 @@ def on_page_markdown(markdown, page, config, files, **kwargs):
             log.warning(f"{page.file.src_path}: `{path}` (under `::: {identifier}`) has no "
                         "docstring, so the API reference would leave it out silently")
     return markdown
+
+
+class CommentDocstrings(griffe.Extension):
+    """A griffe extension (mkdocs.yml, the python handler's ``extensions``): the ``#:`` comments
+    this code documents its fields and constants with (Sphinx's convention, on the line or on the
+    lines just above) become the attributes' docstrings, so the API page lists the fields of
+    ``Plan``, ``Problem`` and the planners' options with their units instead of bare names."""
+
+    def on_attribute_instance(self, *, attr, **kwargs):
+        if attr.docstring is not None or attr.lineno is None:
+            return
+        try:
+            lines = attr.module.lines
+        except Exception:       # no source (a compiled module): nothing to read
+            return
+        i = attr.lineno - 1
+        trailing = re.search(r"#:\s?(.*)$", lines[i]) if i < len(lines) else None
+        text = [trailing.group(1)] if trailing else []
+        j = i - 1
+        while not text and j >= 0 and lines[j].strip().startswith("#:"):
+            j -= 1
+        if not text:
+            text = [line.strip()[2:].strip() for line in lines[j + 1:i]]
+        if any(t.strip() for t in text):
+            attr.docstring = griffe.Docstring("\n".join(text).strip(), lineno=attr.lineno, parent=attr)

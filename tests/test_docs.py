@@ -134,3 +134,23 @@ def test_the_site_builds_strictly(tmp_path):
                           str(tmp_path / "site")], cwd=ROOT, capture_output=True, text=True,
                          env={**os.environ, "NO_MKDOCS_2_WARNING": "1"}, timeout=300)
     assert out.returncode == 0, out.stderr
+
+
+def test_comment_docstrings_document_fields_from_their_hash_colon_comments(tmp_path, monkeypatch):
+    """mkdocs_hooks.CommentDocstrings, the griffe extension the API page loads. Bug caught: the
+    fields of Plan, Problem and the planners' options (documented by ``#:`` comments, on the line
+    or above it) rendered as bare names, or a plain ``#`` comment taken for documentation. Needs
+    the docs extra (griffe); skipped without it."""
+    import pytest
+
+    griffe = pytest.importorskip("griffe")
+    monkeypatch.syspath_prepend(str(ROOT))
+    import mkdocs_hooks
+
+    (tmp_path / "modx.py").write_text('"""A module."""\n\nclass O:\n    """Options."""\n\n'
+                                      '    a: int = 1   #: the first [m]\n    #: the second,\n'
+                                      '    #: on two lines\n    b: int = 2\n    c: int = 3   # not this\n')
+    mod = griffe.load("modx", search_paths=[str(tmp_path)],
+                      extensions=griffe.load_extensions(mkdocs_hooks.CommentDocstrings))
+    docs = {n: (a.docstring.value if a.docstring else None) for n, a in mod["O"].members.items()}
+    assert docs == {"a": "the first [m]", "b": "the second,\non two lines", "c": None}
