@@ -11,7 +11,6 @@ the ellipse, applies the impact and flies the ellipse to its closest approach to
 """
 
 import bat_opt
-from bat_opt.planners import discretised
 
 problem = bat_opt.default_problem()
 print(f"Problem: {problem.name}. The ellipse is thrown from {problem.flight.position} with velocity "
@@ -20,7 +19,7 @@ print(f"Problem: {problem.name}. The ellipse is thrown from {problem.flight.posi
 print(f"Models: impact '{problem.model.impact}', energy '{problem.model.energy}'; "
       f"{problem.planner.samples} contact samples per hit time, policy '{problem.planner.policy}'.\n")
 
-plan = discretised.plan(problem)
+plan = bat_opt.solve(problem, "discretised")     # the public entry point; any of bat_opt.planner_names()
 if not plan.ok:
     print(f"No plan: {plan.status.value}: {plan.reason}")
     raise SystemExit(1)
