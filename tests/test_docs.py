@@ -154,3 +154,22 @@ def test_comment_docstrings_document_fields_from_their_hash_colon_comments(tmp_p
                       extensions=griffe.load_extensions(mkdocs_hooks.CommentDocstrings))
     docs = {n: (a.docstring.value if a.docstring else None) for n, a in mod["O"].members.items()}
     assert docs == {"a": "the first [m]", "b": "the second,\non two lines", "c": None}
+
+
+def test_the_cli_synopsis_matches_the_parser():
+    """The synopsis at the top of docs/cli.md against each subcommand's argparse options. Bug
+    caught: a documented flag the CLI does not take (renamed or removed), or a flag added to a
+    subcommand without its place in the synopsis. Allowed to be left out: export's copy of solve's
+    model options (the synopsis says "and solve's model options") and the model options poses
+    accepts only to refuse them (the page says so)."""
+    from bat_opt.cli import build_parser
+
+    sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    synopsis = (DOCS / "cli.md").read_text().split("```")[1]
+    blocks = {b.split()[1]: set(re.findall(r"--[\w-]+", b)) for b in re.split(r"\n(?=bat-opt )", synopsis.strip())}
+    assert set(blocks) == set(sub.choices)
+    omitted = {"export": blocks["solve"], "poses": {"--impact", "--energy", "--brake", "--selection", "--swing-model"}}
+    for name, documented in blocks.items():
+        real = {o for a in sub.choices[name]._actions for o in a.option_strings if o.startswith("--")} - {"--help"}
+        assert documented - real == set(), f"{name}: documented but not an option"
+        assert real - documented - omitted.get(name, set()) == set(), f"{name}: an option missing from the synopsis"
