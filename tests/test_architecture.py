@@ -6,9 +6,13 @@ a planner importing the command builder, a hidden function-level import that clo
 import ast
 from pathlib import Path
 
-import pytest
+try:
+    import pytest
+except ImportError:     # `python3 tests/test_architecture.py` without an install: only the report runs
+    pytest = None
 
-from conftest import ROOT
+#: the repository (not conftest's ROOT: conftest imports bat_opt, which a bare python3 may not have)
+ROOT = Path(__file__).resolve().parents[1]
 
 PACKAGES = ("bat_opt", "formulations")
 
@@ -115,7 +119,7 @@ def test_every_module_is_in_a_layer():
     assert set(map(_layer, MODULES)) <= set(ALLOWED)
 
 
-@pytest.mark.parametrize("module", sorted(MODULES))
+@(pytest.mark.parametrize("module", sorted(MODULES)) if pytest else (lambda f: f))
 def test_imports_follow_the_layers(module):
     bad = sorted(d for d in GRAPH[module] if not _allowed(module, d))
     assert not bad, f"{module} ({_layer(module)}) may not import {bad}"
