@@ -157,18 +157,24 @@ def test_comment_docstrings_document_fields_from_their_hash_colon_comments(tmp_p
 
 
 def test_the_cli_synopsis_matches_the_parser():
-    """The synopsis at the top of docs/cli.md against each subcommand's argparse options. Bug
-    caught: a documented flag the CLI does not take (renamed or removed), or a flag added to a
-    subcommand without its place in the synopsis. Allowed to be left out: export's copy of solve's
-    model options (the synopsis says "and solve's model options") and the model options poses
-    accepts only to refuse them (the page says so)."""
+    """The synopsis at the top of docs/cli.md against each subcommand's argparse options, with
+    [PLANNING] standing for the block of planning flags it lists once. Bug caught: a documented flag
+    the CLI does not take (renamed or removed), a flag added to a subcommand without its place in
+    the synopsis, or a planning subcommand without the whole planning block. Allowed to be left
+    out: the model options poses accepts only to refuse them (the page says so)."""
     from bat_opt.cli import build_parser
 
     sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
     synopsis = (DOCS / "cli.md").read_text().split("```")[1]
-    blocks = {b.split()[1]: set(re.findall(r"--[\w-]+", b)) for b in re.split(r"\n(?=bat-opt )", synopsis.strip())}
+    commands, planning = synopsis.split("PLANNING,", 1)
+    planning_flags = set(re.findall(r"--[\w-]+", planning))
+    assert len(planning_flags) >= 12
+    blocks = {}
+    for b in re.split(r"\n(?=bat-opt )", commands.strip()):
+        flags = set(re.findall(r"--[\w-]+", b))
+        blocks[b.split()[1]] = flags | planning_flags if "[PLANNING]" in b else flags
     assert set(blocks) == set(sub.choices)
-    omitted = {"export": blocks["solve"], "poses": {"--impact", "--energy", "--brake", "--selection", "--swing-model"}}
+    omitted = {"poses": {"--impact", "--energy", "--brake", "--selection", "--swing-model"}}
     for name, documented in blocks.items():
         real = {o for a in sub.choices[name]._actions for o in a.option_strings if o.startswith("--")} - {"--help"}
         assert documented - real == set(), f"{name}: documented but not an option"
