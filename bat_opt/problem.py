@@ -72,7 +72,7 @@ class PlannerSettings:
     """How the discretised planner samples and scans (Algorithm 1)."""
     #: contact samples on the n_x > 0 half of a smooth boundary. benchmarks/sampling_tradeoff.py
     #: measures energy ~ 49 J / N above the dense optimum and ~0.94 ms per hit time at 400, 1.1 ms
-    #: at 800: 400 is the largest count inside the 1 ms per hit time budget (README, "Speed")
+    #: at 800: 400 is the largest count inside the 1 ms per hit time budget (docs/measurements, "Speed")
     samples: int = 400
     vertex_normals: int = 11      #: polygon: normals per vertex (the paper's 11, Sec. V)
     time_step: float = 0.005      #: hit-time increment of the scan (Algorithm 1, line 18) [s]
@@ -333,7 +333,7 @@ class Problem:
 
 #: Magnitudes beyond which a number does not describe a batting problem [SI]. Every number of a
 #: problem is held to one of them, so that no value the model computes overflows a float; the
-#: README's problem-file reference lists them.
+#: problem-file reference (docs/problem-files.md) lists them.
 MAX_DISTANCE = 100.0        #: throw position, target [m]
 MAX_SPEED = 50.0            #: throw speed [m/s] (the fastest thrown balls reach about 45 m/s)
 MAX_SPIN = 1000.0           #: throw angular velocity [rad/s]

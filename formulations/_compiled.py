@@ -5,7 +5,7 @@ compiled once per user and structure (bat_opt.codegen) and loaded back into the 
 Opt-in (environment ``BAT_OPT_COMPILE=1``): measured on the default problem it makes one SQP
 solve 0.13 ms instead of 0.17 ms of CPU (gcc -O2), and benchmarks/speed.py's ``nlp`` median
 2.39 ms instead of 2.75 ms (about the machine's noise), for 0.8-3.4 s of compiling per
-structure on first use (README, "Speed"). The library is keyed by the structure, the solver
+structure on first use (docs/measurements, "Speed"). The library is keyed by the structure, the solver
 options, the versions and the source of the model and NLP modules. Without a C compiler, or
 when compiling fails, there is no library and the solver interprets its functions as before
 (:data:`last_failure` says why).

@@ -15,6 +15,15 @@ the same structure (smooth or vertex contact, models, arm) and repeated solves r
 With ``[planner] selection = "robust"`` the cost is E + w J Sigma J^T, the expected squared miss
 at the target weighted by w (docs/model.md, sec. 13), with J the exact gradient of the model's own
 contact, impact and flight expressions (bat_opt.model.spread) inlined on the symbols.
+
+With Coulomb friction (``task.friction`` > 0, the contact law ``coulomb``) the frictionless task
+equation (12) is replaced by the frictional impact of bat_opt.model.friction in one impact mode
+per solve (``Structure.mode``, an index into NLP_MODES: sliding throughout, or a slide that
+sticks or reverses during compression or restitution, each in either initial slip direction, with
+the mode's own inequalities as constraints), so each mode is its own smooth program; the starts
+say which modes are tried (formulations._solve). With ``[planner] brake`` the follow-through
+constraint (bat_opt.model.braking) is added: the arm can brake to rest inside its joint ranges.
+Solved with CasADi's sqpmethod (qpOASES) and Ipopt where it fails, or Ipopt alone (:data:`SOLVERS`).
 """
 
 from __future__ import annotations
@@ -78,7 +87,7 @@ WARM_OPTIONS = {"mu_init": 1e-4, "max_iter": 30}
 SOLVERS = ("sqp", "ipopt")
 #: the fixed-time NLP's default (formulations.free_time.SOLVER is the free-time one's): on compare
 #: --random 300 --seed 11 it gave the statuses of Ipopt alone on every problem and energies within
-#: 8.2e-8 J, 2.75 ms CPU median against 4.78 ms (README, "Solvers"; benchmarks/speed.py checks it)
+#: 8.2e-8 J, 2.75 ms CPU median against 4.78 ms (docs/nlp.md, "Solvers"; benchmarks/speed.py checks it)
 DEFAULT_SOLVER = "sqp"
 #: sqpmethod, silent; failures are statuses (error_on_fail False), never exceptions. Tried on
 #: 13 starts of the examples and random problems: qpOASES' defaults solved 9 with Ipopt's optimum

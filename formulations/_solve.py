@@ -221,8 +221,9 @@ def solve_once(problem, built, z0, p, lbx, ubx, lam_x=None, lam_g=None):
 
 def to_plan(problem, built, sol, stats, p, free_time: bool, planner: str, lbx, ubx, shape_params, s_bounds,
             mode: int = -1) -> Plan:
-    """A solver point as a verified Plan (SOLVER_FAILED when Ipopt did not succeed)."""
-    z = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)  # undo Ipopt's 1e-8 bound relaxation
+    """A solver point as a verified Plan (SOLVER_FAILED when the solver, sqpmethod or Ipopt, did
+    not succeed)."""
+    z = np.clip(np.array(sol["x"]).ravel(), lbx, ubx)  # undo a solver's bound relaxation (Ipopt's 1e-8)
     names = VARIABLES if free_time else VARIABLES[:-1]
     v = dict(zip(names, z))
     extra, _ = built.evaluate(z, p)

@@ -11,8 +11,17 @@ name, and the first plan found is commanded as a Ruckig swing that starts once t
 latency tau_p has passed. ``plan-once`` executes that first plan, as the paper did; ``replan``
 (the paper's future work, Sec. VI) re-plans the hit state at the same hit time on every later frame and
 re-targets the swing from the arm's commanded state with Ruckig while there is time. The arm
-reaches the commanded hit state with the paper's actuation errors; the true impact (rigid model)
-and the post-impact flight with drag give the outcome, counted in Table II's categories.
+reaches the commanded hit state with the paper's actuation errors; the true impact
+(bat_opt.sim.world.bat_truth: the bat sweeping through the object, the problem's impact model,
+restitution and friction) and the post-impact flight with drag give the outcome, counted in
+Table II's categories.
+
+That is the ideal truth. ``LoopSettings.truth`` (bat_opt.sim.truth, docs/truth.md) adds the
+realistic truth's error sources, which the filter and the planner do not share: a per-throw
+drag coefficient and Magnus lift, the camera's latency, calibration error, frame jitter and
+dropped frames, the bat's own friction (``[sim] mu``), and the arm's truth (``[sim] arm``: the
+commanded hit plus noise, or the WAM's joint controller tracking the commands in MuJoCo). Each
+throw's miss is attributed to its sources by re-running it with them switched off in turn.
 
 Drag after the hit: the planners' task condition (12) is drag-free, so each plan is corrected by
 aiming at a virtual target: fly the planned post-impact velocity with the filter's drag, move

@@ -1,4 +1,4 @@
-"""The arm in a physics engine: WAM joints 2 and 4 with the bat in MuJoCo (issue 12, "The truth").
+"""The arm in a physics engine: WAM joints 2 and 4 with the bat in MuJoCo (docs/truth.md).
 
 The planner's arm (bat_opt.model.arm, Sec. III-A and III-E) is a rigid two-link chain that moves
 exactly as commanded. This module is an arm that does not: an MJCF model of the same chain
@@ -125,7 +125,7 @@ class Settings:
     @classmethod
     def ideal(cls, **changes) -> "Settings":
         """The arm the planner assumes: no damping, no armature, no command latency, exact
-        feed-forward, exact joint rates (the issue's tracking test); ``changes`` override fields."""
+        feed-forward, exact joint rates (the tracking test's arm); ``changes`` override fields."""
         base = cls(damping=(0.0, 0.0), armature=(0.0, 0.0), latency_cycles=0, feedforward="plant",
                    velocity_filter=None)
         return replace(base, **changes)
