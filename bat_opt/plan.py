@@ -108,6 +108,21 @@ class Plan:
     #: the solver's primal and dual solution, for warm-starting a neighbouring solve (NLPs)
     solver_state: dict = field(default_factory=dict, repr=False)
 
+    @classmethod
+    def of(cls, problem, planner: str, status: Status = Status.OK, **fields) -> "Plan":
+        """A plan of ``planner`` for ``problem`` (a bat_opt.problem.Problem): the problem's impact
+        and energy models, friction and selection filled in, the rest from ``fields``. The one way
+        the planners build a plan, so that no field of the problem is forgotten on one path."""
+        return cls(status, planner, problem.model.impact, problem.model.energy, problem.task.friction,
+                   **{"selection": problem.planner.selection, **fields})
+
+    @classmethod
+    def failed(cls, problem, planner: str, status: Status, reason: str, **fields) -> "Plan":
+        """A plan without a hit: ``status`` (not OK) and why (``reason``), as :meth:`of`."""
+        if status.ok:
+            raise ValueError("Plan.failed needs a failure status, not OK")
+        return cls.of(problem, planner, status, reason=reason, **fields)
+
     @property
     def ok(self) -> bool:
         """Whether the plan has a feasible hit (status OK)."""

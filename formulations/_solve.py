@@ -229,17 +229,16 @@ def to_plan(problem, built, sol, stats, p, free_time: bool, planner: str, lbx, u
     extra, _ = built.evaluate(z, p)
     px, py, nx, ny, v_bn, E, t, rx, ry, squared = (float(x) for x in np.array(extra).ravel())
     label = SOLVER_LABELS[built.solver_name]
-    base = dict(planner=planner, impact_model=problem.model.impact, energy_model=problem.model.energy,
-                friction=problem.task.friction, solver_status=stats.get("return_status", ""),
-                iterations=int(stats.get("iter_count", 0)), solver=label, selection=problem.planner.selection)
+    base = dict(solver_status=stats.get("return_status", ""), iterations=int(stats.get("iter_count", 0)), solver=label)
     if not stats.get("success", False) or not np.all(np.isfinite(z)):
-        return Plan(Status.SOLVER_FAILED, reason=f"{label}: {stats.get('return_status', 'failed')}", t_hit=t, **base)
+        return Plan.failed(problem, planner, Status.SOLVER_FAILED, f"{label}: {stats.get('return_status', 'failed')}",
+                           t_hit=t, **base)
     q0 = problem.task.initial_pose
     th1d, th2d = v["theta1_dot"], v["theta2_dot"]
     # tau1 at the midpoint of (31), as the paper chooses it (the energy does not depend on it)
     tau, tau1, tau2 = timing(v["theta1"] - q0[0], v["theta2"] - q0[1], th1d, th2d, *problem.arm.phi,
                              problem.swing_budget(t), problem.swing_eps)
-    plan = Plan(Status.OK, t_hit=t, theta=(v["theta1"], v["theta2"]), theta_dot=(th1d, th2d),
+    plan = Plan.of(problem, planner, t_hit=t, theta=(v["theta1"], v["theta2"]), theta_dot=(th1d, th2d),
                 tau=float(tau), tau1=float(tau1), tau2=float(tau2), energy=E,
                 contact_point=(px, py), contact_normal=(nx, ny), v_bn=v_bn,
                 spread=math.sqrt(max(squared, 0.0)) if math.isfinite(squared) else math.nan,   # rounding: -1e-20
@@ -312,9 +311,9 @@ def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0),
     best = kept or best
     if best is None:
         reason = "; ".join(sorted(set(failures)))[:500]
-        best = Plan(Status.SOLVER_FAILED, planner, problem.model.impact, problem.model.energy, problem.task.friction,
-                    reason=f"no start converged to a verified plan ({n} starts: {reason})",
-                    solver_status=statuses[0][0] if statuses else "", selection=problem.planner.selection)
+        best = Plan.failed(problem, planner, Status.SOLVER_FAILED,
+                           f"no start converged to a verified plan ({n} starts: {reason})",
+                           solver_status=statuses[0][0] if statuses else "")
     return replace(best, starts=n, solve_time_s=time.perf_counter() - t_start)
 
 

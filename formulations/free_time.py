@@ -16,7 +16,7 @@ import numpy as np
 from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import deepest_failure, evaluate, removed_summary, scan_times, time_chunks
 from bat_opt.plan import Plan
-from bat_opt.planners.base import cli_option, get_planner, options_error, register
+from bat_opt.planners.base import get_planner, options_error, register
 
 from formulations._nlp import SOLVER_OPTION, SOLVERS
 from formulations._solve import START_STRATEGIES, STARTS_OPTION, best_of, collect_starts, frictionless_start, prepare
@@ -117,8 +117,8 @@ def _infeasible(problem, chunks, t0) -> Plan:
     reason = (f"no discretised state in the reach window has a feasible theta1_dot, even with Omega and Phi "
               f"{RELAXATION:g}x larger; no NLP solve was started ({contacts} contact samples; removed: "
               f"{removed_summary(removed)})")
-    return Plan(deepest_failure(removed), NAME, problem.model.impact, problem.model.energy, reason=reason, eliminated=removed,
-                hit_times_scanned=sum(len(st.times) for st in chunks), solve_time_s=time.perf_counter() - t0)
+    return Plan.failed(problem, NAME, deepest_failure(removed), reason, eliminated=removed,
+                       hit_times_scanned=sum(len(st.times) for st in chunks), solve_time_s=time.perf_counter() - t0)
 
 
 class FreeTimePlanner:

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field, replace
 
 from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import evaluate
-from bat_opt.planners.base import cli_option, get_planner, options_error, register
+from bat_opt.planners.base import get_planner, options_error, register
 
 from formulations._nlp import DEFAULT_SOLVER, SOLVER_OPTION, SOLVERS
 from formulations._solve import START_STRATEGIES, STARTS_OPTION, Start, best_of, collect_starts, frictionless_start, prepare

@@ -156,3 +156,21 @@ def test_an_impact_model_registered_from_outside_is_refused_by_the_resimulation_
     a, b = bat_opt.solve(default_problem()), bat_opt.solve(problem)
     assert a.ok and b.ok
     assert (a.t_hit, a.theta, a.theta_dot, a.energy, a.target_error) == (b.t_hit, b.theta, b.theta_dot, b.energy, b.target_error)
+
+
+@pytest.mark.parametrize("planner", ["discretised", "discretised-min-energy", "nlp", "nlp-free-time"])
+def test_a_failed_plan_carries_the_problems_models_friction_and_selection(planner):
+    """Every planner builds its plans through Plan.of / Plan.failed, so a plan without a hit still
+    says which impact and energy model, friction and selection it was planned for (bugs caught:
+    nlp-free-time's failure built positionally without the friction, so it read mu = 0; the closed
+    loop's 'not converged' plan without the selection, so it read min-energy under robust)."""
+    data = _with("arm", "omega", [0.01, 0.01])          # a crawling arm: no hit is feasible
+    data["task"]["friction"] = 0.3
+    data.setdefault("planner", {})["selection"] = "robust"
+    data["model"] = {**data.get("model", {}), "energy": "paper"}
+    plan = bat_opt.solve(problem_from_dict(data), planner)
+    assert not plan.ok
+    assert (plan.planner, plan.impact_model, plan.energy_model, plan.friction, plan.selection) == \
+        (planner, "rigid", "paper", 0.3, "robust")
+    with pytest.raises(ValueError, match="failure status"):
+        bat_opt.Plan.failed(default_problem(), planner, bat_opt.Status.OK, "no reason")

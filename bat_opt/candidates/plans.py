@@ -10,7 +10,7 @@ import numpy as np
 from bat_opt.candidates.spread import state_squared_miss
 from bat_opt.candidates.states import States, state_energy
 from bat_opt.model.swing import timing
-from bat_opt.plan import Plan, Status
+from bat_opt.plan import Plan
 from bat_opt.problem import Problem
 
 
@@ -29,8 +29,7 @@ def state_plan(problem: Problem, st: States, i: int, planner: str, energy: float
     if "spread" not in fields:
         squared = float(state_squared_miss(P, st, [i])[0])
         fields["spread"] = math.sqrt(max(squared, 0.0)) if math.isfinite(squared) else math.nan   # rounding: -1e-20
-    fields.setdefault("selection", P.planner.selection)
-    return Plan(Status.OK, planner, P.model.impact, P.model.energy, P.task.friction, t_hit=t_hit, theta=(th1, th2),
+    return Plan.of(P, planner, t_hit=t_hit, theta=(th1, th2),
                 theta_dot=(th1d, th2d), tau=float(tau), tau1=float(tau1), tau2=float(tau2), energy=float(energy),
                 contact_point=(float(st.px[i]), float(st.py[i])), contact_normal=(float(st.nx[i]), float(st.ny[i])),
                 v_bn=float(st.v_bn[i]), flight_time=float(st.flight_time[i]),

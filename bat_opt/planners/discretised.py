@@ -52,13 +52,10 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
     P = problem
     hit_time = P.task.hit_time if hit_time is None else hit_time
     policy = policy or P.planner.policy
-    base = dict(planner=PLANNER, impact_model=P.model.impact, energy_model=P.model.energy, friction=P.task.friction,
-                selection=P.planner.selection)
-
     def fail(status, reason, removed=None, scanned=0):
-        return Plan(status, reason=reason, eliminated={k: int(v) for k, v in (removed or {}).items()},
-                    t_hit=float(hit_time) if hit_time is not None else float("nan"),
-                    hit_times_scanned=scanned, solve_time_s=time.perf_counter() - t_start, **base)
+        return Plan.failed(P, PLANNER, status, reason, eliminated={k: int(v) for k, v in (removed or {}).items()},
+                           t_hit=float(hit_time) if hit_time is not None else float("nan"),
+                           hit_times_scanned=scanned, solve_time_s=time.perf_counter() - t_start)
 
     if hit_time is not None:
         if hit_time <= P.task.planning_latency:

@@ -343,8 +343,8 @@ class _Planner:
                 return plan, Q, float(np.hypot(*miss))
         if failed is not None and (hit_time is not None or self.t_abs is None):
             return failed, None, math.nan
-        return Plan(Status.TASK_CONDITION, self.S.planner, self.P.model.impact, self.P.model.energy, self.P.task.friction,
-                    reason="the drag correction of the target has not converged yet"), None, math.nan
+        return Plan.failed(self.P, self.S.planner, Status.TASK_CONDITION,
+                           "the drag correction of the target has not converged yet"), None, math.nan
 
     def _step(self, miss):
         """Broyden's update of the offset's Jacobian, then the secant step offset -= A^-1 miss."""
