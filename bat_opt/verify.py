@@ -25,7 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from bat_opt.errors import InvalidArgument
+from bat_opt.registry import Registry
 from bat_opt.model.arm import contact_jacobian_n, link_dirs, point_velocity
 from bat_opt.model.backend import cross
 from bat_opt.model.friction import MODES, NLP_MODES, frictional_impact, mode_of
@@ -86,7 +86,9 @@ def _paper_reference_W(arm, th1, th2, a, W_o):
 #: the re-simulation's own W of each impact model (bat_opt.model.impact_models), written from
 #: matrices rather than from the planner's expressions: a registered impact model without a
 #: reference here cannot be re-simulated (an error, never the paper's W by default)
-REFERENCE_W = {"rigid": _rigid_reference_W, "paper": _paper_reference_W}
+REFERENCE_W = Registry("impact model", "the re-simulation has no reference W for it (it has {known})")
+REFERENCE_W.register("rigid", _rigid_reference_W)
+REFERENCE_W.register("paper", _paper_reference_W)
 
 
 def _effective_W(arm, th1, th2, a, m_o, sigma_o, rx, ry, model):
@@ -95,11 +97,7 @@ def _effective_W(arm, th1, th2, a, m_o, sigma_o, rx, ry, model):
     r_perp^T / sigma_o with the bat's part of :data:`REFERENCE_W` for ``model`` (rigid: J M^-1 J^T;
     paper: the printed W of Sec. III-C). An unknown model is an InvalidArgument.
     """
-    try:
-        bat = REFERENCE_W[model]
-    except (KeyError, TypeError):
-        raise InvalidArgument(f"impact model {model!r}: the re-simulation has no reference W for it "
-                              f"(it has {', '.join(REFERENCE_W)})") from None
+    bat = REFERENCE_W.lookup(model)
     r = np.array([rx, ry])
     return bat(arm, th1, th2, a, np.eye(2) / m_o + np.outer(_perp(r), _perp(r)) / sigma_o)
 
@@ -121,7 +119,9 @@ def _coulomb_reference(W, n, t, v_n, v_t, mu, e):
 
 
 #: the re-simulation's impulse of each contact law (bat_opt.model.impact_models.CONTACT_LAWS)
-REFERENCE_LAWS = {"frictionless": _frictionless_reference, "coulomb": _coulomb_reference}
+REFERENCE_LAWS = Registry("contact law", "the re-simulation has no reference impulse for it (it has {known})")
+REFERENCE_LAWS.register("frictionless", _frictionless_reference)
+REFERENCE_LAWS.register("coulomb", _coulomb_reference)
 
 
 def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
@@ -165,11 +165,7 @@ def resimulate(problem, t_hit, theta, theta_dot) -> Resimulation:
     n, t = np.array([nx, ny]), np.array([-ny, nx])
     mu, e = P.task.friction, P.task.restitution
     law = contact_law(mu)
-    try:
-        reference = REFERENCE_LAWS[law.name]
-    except KeyError:
-        raise InvalidArgument(f"contact law {law.name!r}: the re-simulation has no reference impulse for it "
-                              f"(it has {', '.join(REFERENCE_LAWS)})") from None
+    reference = REFERENCE_LAWS.lookup(law.name)
     v_bt = float(t @ np.array(point_velocity(arm, th1, th2, *theta_dot, a)))
     v_t = float(t @ np.array([vox, voy])) - v_bt
     I, I_t, mode, nlp_mode = reference(W, n, t, v_n, v_t, mu, e)

@@ -32,7 +32,7 @@ from bat_opt.model.selection import selection
 from bat_opt.model.flight import FreeFlight
 from bat_opt.model.swing import timing
 from bat_opt.plan import Plan, Status
-from bat_opt.planners.base import cli_option, progress_delay
+from bat_opt.planners.base import cli_option, options_error, progress_delay
 from bat_opt.verify import resimulate, verify_plan
 
 from ._nlp import PARAMETERS, SOLVER_LABELS, SOLVERS, VARIABLES, Structure, build, quiet_stdout, uncertainty_values
@@ -42,6 +42,18 @@ START_STRATEGIES = ("best", "branches", "all")
 STARTS_OPTION = cli_option("multi-start strategy of the NLPs: best (the discretised optimum alone), branches (the "
                            "best discretised state of every configuration, root and vertex group), all (every "
                            "feasible discretised state)", START_STRATEGIES)
+
+
+def check_nlp_options(planner: str, o) -> None:
+    """The options both NLP planners share, validated: ``starts`` (:data:`START_STRATEGIES`),
+    ``solver`` (formulations._nlp.SOLVERS) and ``samples`` (None or an integer >= 2); the error
+    names the planner, the option and the value."""
+    if o.starts not in START_STRATEGIES:
+        raise options_error(planner, "starts", o.starts, "must be one of " + ", ".join(START_STRATEGIES))
+    if o.solver not in SOLVERS:
+        raise options_error(planner, "solver", o.solver, "must be one of " + ", ".join(SOLVERS))
+    if o.samples is not None and not (isinstance(o.samples, int) and o.samples >= 2):
+        raise options_error(planner, "samples", o.samples, "must be an integer >= 2")
 
 
 def structure(problem, free_time: bool, warm: bool = False, mode: int = -1) -> Structure:

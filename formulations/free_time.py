@@ -16,10 +16,10 @@ import numpy as np
 from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import deepest_failure, evaluate, removed_summary, scan_times, time_chunks
 from bat_opt.plan import Plan
-from bat_opt.planners.base import get_planner, options_error, register
+from bat_opt.planners.base import get_planner, register
 
-from formulations._nlp import SOLVER_OPTION, SOLVERS
-from formulations._solve import START_STRATEGIES, STARTS_OPTION, best_of, collect_starts, frictionless_start, prepare
+from formulations._nlp import SOLVER_OPTION
+from formulations._solve import STARTS_OPTION, check_nlp_options, best_of, collect_starts, frictionless_start, prepare
 
 NAME = "nlp-free-time"
 #: contact samples of the discretised scan that seeds the starts (benchmarks/ measures the
@@ -51,12 +51,7 @@ class FreeTimeOptions:
     samples: int | None = START_SAMPLES  #: contact samples of the starts' scan (None: the problem's)
 
     def __post_init__(self):
-        if self.starts not in START_STRATEGIES:
-            raise options_error(NAME, "starts", self.starts, "must be one of " + ", ".join(START_STRATEGIES))
-        if self.solver not in SOLVERS:
-            raise options_error(NAME, "solver", self.solver, "must be one of " + ", ".join(SOLVERS))
-        if self.samples is not None and not (isinstance(self.samples, int) and self.samples >= 2):
-            raise options_error(NAME, "samples", self.samples, "must be an integer >= 2")
+        check_nlp_options(NAME, self)
 
 
 def solve(problem, options: FreeTimeOptions | None = None, warm=None):

@@ -17,8 +17,8 @@ from bat_opt.model.impact_models import contact_law
 from bat_opt.candidates import evaluate
 from bat_opt.planners.base import get_planner, options_error, register
 
-from formulations._nlp import DEFAULT_SOLVER, SOLVER_OPTION, SOLVERS
-from formulations._solve import START_STRATEGIES, STARTS_OPTION, Start, best_of, collect_starts, frictionless_start, prepare
+from formulations._nlp import DEFAULT_SOLVER, SOLVER_OPTION
+from formulations._solve import STARTS_OPTION, check_nlp_options, Start, best_of, collect_starts, frictionless_start, prepare
 
 NAME = "nlp"
 
@@ -37,12 +37,7 @@ class HitStateOptions:
     scan_from: float = 0.0             #: ... from this time on [s]
 
     def __post_init__(self):
-        if self.starts not in START_STRATEGIES:
-            raise options_error(NAME, "starts", self.starts, "must be one of " + ", ".join(START_STRATEGIES))
-        if self.solver not in SOLVERS:
-            raise options_error(NAME, "solver", self.solver, "must be one of " + ", ".join(SOLVERS))
-        if self.samples is not None and not (isinstance(self.samples, int) and self.samples >= 2):
-            raise options_error(NAME, "samples", self.samples, "must be an integer >= 2")
+        check_nlp_options(NAME, self)
         if self.hit_time is not None and not math.isfinite(self.hit_time):
             raise options_error(NAME, "hit_time", self.hit_time, "must be a finite time [s]")
 

@@ -84,10 +84,11 @@ def _layer(module: str) -> str:
 
 
 #: the layers every layer may import (the bottom: they import nothing of bat_opt)
-EVERYWHERE = {"errors"}
+EVERYWHERE = {"errors", "registry"}
 #: layer -> the layers it may import (docs/architecture.md), besides EVERYWHERE
 ALLOWED = {
     "errors": set(),
+    "registry": set(),
     "model": {"model"},
     "extras": set(),
     "parallel": {"extras"},

@@ -174,3 +174,14 @@ def test_a_failed_plan_carries_the_problems_models_friction_and_selection(planne
         (planner, "rigid", "paper", 0.3, "robust")
     with pytest.raises(ValueError, match="failure status"):
         bat_opt.Plan.failed(default_problem(), planner, bat_opt.Status.OK, "no reason")
+
+
+def test_registering_a_taken_name_is_refused():
+    """A second strategy under a taken name is a bug in the code, refused at import (bug caught: a
+    module that silently replaces the rigid model or the min-energy selection)."""
+    with pytest.raises(ValueError, match="impact model 'rigid' is already registered"):
+        impact_models.register_impact_model(rigid.RIGID)
+    with pytest.raises(ValueError, match="selection 'robust' is already registered"):
+        model_selection.register_selection(model_selection.ROBUST)
+    with pytest.raises(ValueError, match="contact law 'coulomb' is already registered"):
+        cand_states.register_family("coulomb")(lambda *a: None)

@@ -16,7 +16,7 @@ import numpy as np
 
 from bat_opt.candidates.spread import state_squared_miss
 from bat_opt.candidates.states import States, state_energy
-from bat_opt.errors import InvalidArgument
+from bat_opt.registry import Registry
 from bat_opt.model import arm as arm_model
 from bat_opt.model import selection as model_selection
 from bat_opt.plan import Plan
@@ -109,14 +109,12 @@ def _robust_search(problem: Problem, st: States, pick):
 
 
 #: selection name -> (problem, states, pick mask) -> (cost [J], theta1_dot [rad/s], E [J]) per state
-SEARCHES = {}
+SEARCHES = Registry("selection", "the discretised planner has no search for it (it has {known})")
 
 
 def register_search(name: str, fn) -> None:
     """The discretised planner's search of the selection ``name`` (bat_opt.model.selection)."""
-    if name in SEARCHES:
-        raise ValueError(f"selection {name!r} already has a search")
-    SEARCHES[name] = fn
+    SEARCHES.register(name, fn)
 
 
 register_search("min-energy", _min_energy_search)
@@ -127,9 +125,4 @@ def search(problem: Problem, st: States, pick):
     """(cost, rate, E) of every state of ``st`` under the problem's selection (+inf cost where
     ``pick`` is False): the discretised planner takes the least cost."""
     name = model_selection.selection(problem.planner.selection).name
-    try:
-        fn = SEARCHES[name]
-    except KeyError:
-        raise InvalidArgument(f"selection {name!r}: the discretised planner has no search for it "
-                              f"(it has {', '.join(SEARCHES)})") from None
-    return fn(problem, st, pick)
+    return SEARCHES.lookup(name)(problem, st, pick)

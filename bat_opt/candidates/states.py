@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bat_opt.errors import InvalidArgument
+from bat_opt.registry import Registry
 from bat_opt.model import arm as arm_model
 from bat_opt.plan import Status
 from bat_opt.problem import Problem
@@ -100,27 +100,18 @@ def count_removed(removed, name, mask, ti_of=None, T=None):
 
 #: contact law name -> its candidate family: (problem, times, branches, velocities, removed,
 #: flight (x, y, vx, vy, w), contacts (px, py, nx, ny, rx, ry, s), reachable mask) -> States
-FAMILIES: dict = {}
+FAMILIES = Registry("contact law", "the discretised planner has no candidates for it (it has {known})")
 
 
 def register_family(law: str):
     """Decorator: the candidate family of the contact law ``law`` (after the contacts and the
     reachability test, the rest of the pipeline for that law)."""
-    def deco(fn):
-        if law in FAMILIES:
-            raise ValueError(f"contact law {law!r} already has a candidate family")
-        FAMILIES[law] = fn
-        return fn
-    return deco
+    return lambda fn: FAMILIES.register(law, fn)
 
 
 def family(law: str):
     """The candidate family registered for the contact law ``law``."""
-    try:
-        return FAMILIES[law]
-    except KeyError:
-        raise InvalidArgument(f"contact law {law!r}: the discretised planner has no candidates for it "
-                              f"(it has {', '.join(FAMILIES)})") from None
+    return FAMILIES.lookup(law)
 
 
 def state_energy(problem: Problem, st: States, idx=slice(None)):

@@ -255,6 +255,17 @@ def load(args):
     return apply_overrides(args, problem)
 
 
+def load_for_planner(args):
+    """What a subcommand that plans one problem (solve, export) plans with: the problem
+    (:func:`load`, then --hit-time for ``--planner``, --policy checked) and the planner options
+    the command line gives (:func:`planner_options`)."""
+    problem = load(args)
+    planner = get_planner(args.planner)
+    problem = apply_hit_time(args, problem, planner)
+    check_policy(args, problem, planner)
+    return problem, planner_options(args, [args.planner])
+
+
 def given_overrides(args) -> dict:
     """The problem keys the command line sets: {(table, key): (flag, value)}."""
     out = {}

@@ -10,10 +10,9 @@ import numpy as np
 from dataclasses import replace
 
 from bat_opt import solve
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, apply_hit_time, check_distinct_outputs,
-                                check_output_path, check_parent, check_plot_path, check_policy, fmt_vec, load,
-                                planner_arg, planner_options, planning_args, problem_arg, save, say, write_file)
-from bat_opt.planners import get_planner
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, UsageError, check_distinct_outputs, check_output_path,
+                                check_parent, check_plot_path, fmt_vec, load_for_planner, planner_arg, planning_args,
+                                problem_arg, save, say, write_file)
 from bat_opt.trajectory import GENERATORS
 from bat_opt.trajectory.base import FOLLOWS
 from bat_opt.trajectory.commands import build_commands
@@ -63,11 +62,7 @@ def run(args) -> int:
         raise UsageError(f"--format {fmt}: needs --out DIR (a ROS 2 bag is a directory)")
     if args.rate is not None and not 10 <= args.rate <= 10_000:
         raise UsageError(f"--rate {args.rate}: must be in [10, 10000] Hz")
-    problem = load(args)
-    planner = get_planner(args.planner)
-    problem = apply_hit_time(args, problem, planner)
-    check_policy(args, problem, planner)
-    options = planner_options(args, [args.planner])
+    problem, options = load_for_planner(args)
     check_plot_path(args.plot)
     check_distinct_outputs(("--out", args.out), ("--plot", args.plot), inputs=[args.problem])
     # a generator that follows only one swing model (Ruckig: the jerk-limited (29)) gets plans made

@@ -5,10 +5,9 @@ from __future__ import annotations
 import json
 
 from bat_opt import solve
-from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, animate_arg, apply_hit_time, check_animation_path,
-                                check_distinct_outputs, check_plot_path, check_policy, fmt_vec, load, planner_arg,
-                                planner_options, planning_args, problem_arg, save, save_animation, say)
-from bat_opt.planners import get_planner
+from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_OK, animate_arg, check_animation_path, check_distinct_outputs,
+                                check_plot_path, fmt_vec, load_for_planner, planner_arg, planning_args, problem_arg,
+                                save, save_animation, say)
 
 NAME = "solve"
 HELP = "plan one hit and re-simulate it"
@@ -86,11 +85,7 @@ def _human(problem, plan) -> str:
 
 def run(args) -> int:
     """Plan one hit, print it (a summary or --json), and draw it with --plot."""
-    problem = load(args)
-    planner = get_planner(args.planner)
-    problem = apply_hit_time(args, problem, planner)
-    check_policy(args, problem, planner)
-    options = planner_options(args, [args.planner])
+    problem, options = load_for_planner(args)
     check_plot_path(args.plot)
     animation = check_animation_path(args.animate)
     check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate), inputs=[args.problem])

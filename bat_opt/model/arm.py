@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from bat_opt.errors import InvalidArgument
+from bat_opt.registry import Registry
 from bat_opt.model.backend import dot, ops, wrap_into
 from bat_opt.model.constants import GRAVITY
 
@@ -221,15 +221,13 @@ def _paper_mass_matrix(arm: Arm, theta2):
 
 #: the energy models (the problem's ``[model] energy``): name -> (arm, theta2) -> (M11, M12, M22)
 #: [kg m^2], numpy or CasADi; a new one is a function and :func:`register_energy_model`
-ENERGY_MODELS: dict = {}
+ENERGY_MODELS: Registry = Registry("energy model")
 
 
 def register_energy_model(name: str, mass_matrix_fn) -> None:
     """Make the joint-space mass matrix ``mass_matrix_fn`` (arm, theta2) -> (M11, M12, M22)
     available as the energy model ``name`` (``[model] energy``, ``--energy``)."""
-    if name in ENERGY_MODELS:
-        raise ValueError(f"energy model {name!r} is already registered")
-    ENERGY_MODELS[name] = mass_matrix_fn
+    ENERGY_MODELS.register(name, mass_matrix_fn)
 
 
 register_energy_model("rigid", _rigid_mass_matrix)
@@ -246,11 +244,7 @@ def mass_matrix(arm: Arm, theta2, model: str = "rigid"):
     theta2_dot^2 where the absolute rate (theta1_dot + theta2_dot)^2 belongs (docs/model.md, sec. 4).
     An unknown model is an InvalidArgument naming the known ones.
     """
-    try:
-        fn = ENERGY_MODELS[model]
-    except (KeyError, TypeError):
-        raise InvalidArgument(f"energy model {model!r}: expected one of {', '.join(ENERGY_MODELS)}") from None
-    return fn(arm, theta2)
+    return ENERGY_MODELS.lookup(model)(arm, theta2)
 
 
 def potential_energy(arm: Arm, theta1, theta2, g: float = GRAVITY):

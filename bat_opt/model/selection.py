@@ -24,7 +24,7 @@ from typing import Callable
 
 import numpy as np
 
-from bat_opt.errors import InvalidArgument
+from bat_opt.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -39,23 +39,17 @@ class Selection:
 
 
 #: name -> Selection, in registration order
-SELECTIONS: dict[str, Selection] = {}
+SELECTIONS: Registry = Registry("selection")
 
 
 def register_selection(sel: Selection) -> Selection:
     """Make ``sel`` available under ``sel.name`` (``[planner] selection``, ``--selection``)."""
-    if sel.name in SELECTIONS:
-        raise ValueError(f"selection {sel.name!r} is already registered")
-    SELECTIONS[sel.name] = sel
-    return sel
+    return SELECTIONS.register(sel.name, sel)
 
 
 def selection(name: str) -> Selection:
     """The registered selection ``name``; an unknown name is an InvalidArgument naming the known ones."""
-    try:
-        return SELECTIONS[name]
-    except (KeyError, TypeError):
-        raise InvalidArgument(f"selection {name!r}: expected one of {', '.join(SELECTIONS)}") from None
+    return SELECTIONS.lookup(name)
 
 
 def robust_score(energy, squared, weight):

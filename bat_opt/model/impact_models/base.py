@@ -30,7 +30,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Callable
 
-from bat_opt.errors import InvalidArgument
+from bat_opt.registry import Registry
 
 
 @dataclass(frozen=True)
@@ -64,33 +64,24 @@ class ContactLaw:
 
 
 #: name -> ImpactModel, in registration order (the problem's ``[model] impact`` choices)
-IMPACT_MODELS: dict[str, ImpactModel] = {}
+IMPACT_MODELS: Registry = Registry("impact model")
 #: name -> ContactLaw
-CONTACT_LAWS: dict[str, ContactLaw] = {}
+CONTACT_LAWS: Registry = Registry("contact law")
 
 
 def register_impact_model(model: ImpactModel) -> ImpactModel:
     """Make ``model`` available under ``model.name`` (``[model] impact``, ``--impact``)."""
-    if model.name in IMPACT_MODELS:
-        raise ValueError(f"impact model {model.name!r} is already registered")
-    IMPACT_MODELS[model.name] = model
-    return model
+    return IMPACT_MODELS.register(model.name, model)
 
 
 def register_contact_law(law: ContactLaw) -> ContactLaw:
     """Make ``law`` available under ``law.name``."""
-    if law.name in CONTACT_LAWS:
-        raise ValueError(f"contact law {law.name!r} is already registered")
-    CONTACT_LAWS[law.name] = law
-    return law
+    return CONTACT_LAWS.register(law.name, law)
 
 
 def impact_model(name: str) -> ImpactModel:
     """The registered impact model ``name``; an unknown name is an InvalidArgument naming the known ones."""
-    try:
-        return IMPACT_MODELS[name]
-    except (KeyError, TypeError):
-        raise InvalidArgument(f"impact model {name!r}: expected one of {', '.join(IMPACT_MODELS)}") from None
+    return IMPACT_MODELS.lookup(name)
 
 
 def contact_law(friction: float) -> ContactLaw:
