@@ -5,12 +5,12 @@ Reproduces and extends Gardner, Jia and Lin, "Batting Flying Objects to the Targ
 
 from bat_opt.errors import BatOptError
 from bat_opt.model.arm import Arm
-from bat_opt.plan import Plan, Status
+from bat_opt.plan import Plan, Prediction, ScanReport, SolverReport, Status
 from bat_opt.problem import Problem, ProblemError, default_problem, load_problem, problem_from_dict
 from bat_opt.planners import get_planner, make_options, planner_names
 from bat_opt.verify import resimulate, verify_plan
 
-__all__ = ["Arm", "Plan", "Status", "Problem", "BatOptError", "ProblemError", "default_problem", "load_problem",
+__all__ = ["Arm", "Plan", "Prediction", "ScanReport", "SolverReport", "Status", "Problem", "BatOptError", "ProblemError", "default_problem", "load_problem",
            "problem_from_dict", "resimulate", "verify_plan", "solve", "get_planner", "planner_names"]
 
 __version__ = "0.1.0"

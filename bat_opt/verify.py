@@ -235,13 +235,13 @@ def verify_plan(problem, plan: Plan) -> Plan:
                                           *plan.contact_point, *plan.contact_normal)):
         return replace(plan, status=Status.CHECK_FAILED, reason="the plan has non-finite values")
     sim = resimulate(problem, plan.t_hit, plan.theta, plan.theta_dot)
-    plan = replace(plan, object_velocity_after=tuple(float(v) for v in sim.velocity_after),
-                   object_angular_velocity_after=float(sim.angular_velocity_after),
-                   target_error=float(sim.target_error), flight_time=float(sim.flight_time),
-                   impact_mode=sim.mode)
+    plan = plan.replaced(object_velocity_after=tuple(float(v) for v in sim.velocity_after),
+                         object_angular_velocity_after=float(sim.angular_velocity_after),
+                         target_error=float(sim.target_error), flight_time=float(sim.flight_time),
+                         impact_mode=sim.mode)
     checks = check_plan(problem, plan, sim)
     failed = {k: v for k, v in checks.items() if not v <= _tolerance(k)}
     if failed:
-        plan = replace(plan, status=Status.CHECK_FAILED, violations=failed,
-                       reason="failed checks: " + ", ".join(f"{k} by {v:.3g}" for k, v in failed.items()))
+        plan = plan.replaced(status=Status.CHECK_FAILED, violations=failed,
+                             reason="failed checks: " + ", ".join(f"{k} by {v:.3g}" for k, v in failed.items()))
     return plan

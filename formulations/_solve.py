@@ -318,7 +318,7 @@ def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0),
     n = len(statuses)
     if n == 0 and not fallbacks:
         return None
-    best = replace(best, refinement="refined") if best is not None else None
+    best = best.replaced(refinement="refined") if best is not None else None
     kept = _best_start(problem, starts, statuses, fallbacks, planner, best)
     best = kept or best
     if best is None:
@@ -326,7 +326,7 @@ def best_of(problem, starts, free_time: bool, planner: str, t_bounds=(0.0, 0.0),
         best = Plan.failed(problem, planner, Status.SOLVER_FAILED,
                            f"no start converged to a verified plan ({n} starts: {reason})",
                            solver_status=statuses[0][0] if statuses else "")
-    return replace(best, starts=n, solve_time_s=time.perf_counter() - t_start)
+    return best.replaced(starts=n, solve_time_s=time.perf_counter() - t_start)
 
 
 def _best_start(problem, starts, statuses, fallbacks, planner, best):
@@ -342,8 +342,8 @@ def _best_start(problem, starts, statuses, fallbacks, planner, best):
         if plan.ok:
             status, iterations = statuses[k] if k is not None and k < len(statuses) else (
                 best.solver_status if best is not None else (statuses[0][0] if statuses else ""), 0)
-            return replace(plan, refinement="start kept", solver_status=status or "not solved",
-                           iterations=iterations)
+            return plan.replaced(refinement="start kept", solver_status=status or "not solved",
+                                 iterations=iterations)
     return None
 
 

@@ -17,7 +17,7 @@ from conftest import EXAMPLES
 
 def _fields(plan):
     d = dataclasses.asdict(plan)
-    for k in ("solve_time_s", "solver_state"):
+    for k in ("solve_time_s", "warm"):
         d.pop(k)
     return d
 

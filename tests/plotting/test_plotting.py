@@ -135,7 +135,7 @@ def test_batting_check_failed_shows_rejected_pose(problem, good):
 
 
 def test_batting_nan_fields_do_not_crash(problem, good):
-    odd = dataclasses.replace(good, energy=float("nan"), target_error=float("nan"))
+    odd = good.replaced(energy=float("nan"), target_error=float("nan"))
     assert "n/a" in plot_batting(problem, odd).axes[0].get_title()
 
 
