@@ -70,6 +70,9 @@ def test_a_planning_flag_reaches_the_plan_in_every_subcommand(capsys, tmp_path):
     assert code == 0, err
     exported = json.loads((tmp_path / "c.json").read_text())["meta"]["plan"]
     assert exported["energy"] == pytest.approx(rough["energy"], rel=1e-12)
+    # the file says what the plan assumed, so that the arm's run can be traced to it
+    assert exported["model"] == {"impact": "rigid", "energy": "rigid", "friction": 0.3}
+    assert exported["selection"] == "min-energy"
     code, out, err = run_cli(capsys, "compare", EXAMPLES / "fig5_6_ellipse.toml", "--planners", "discretised",
                              "--friction", "0.3", "--json")
     assert code == 0, err
