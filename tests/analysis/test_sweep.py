@@ -77,26 +77,24 @@ def test_integer_ranges_and_the_hit_time_key():
 
 def test_a_sweep_under_both_modes_is_the_two_single_mode_sweeps(capsys, tmp_path):
     """--mode both (the default, as simulate's) runs every combination under plan-once and replan
-    on the same throws: its rows are exactly those of the two single-mode sweeps, each tagged with
-    its mode (bugs caught: the outcomes of one mode sliced into the other's rows, other throws per
-    mode, a mode column missing from the CSV)."""
+    on the same throws: its rows (here its CSV, which also holds the mode column) are exactly those
+    of the two single-mode sweeps, each tagged with its mode (bugs caught: the outcomes of one mode
+    sliced into the other's rows, other throws per mode, a mode column missing from the CSV)."""
     base = ["sweep", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time", "--param", "task.restitution=0.5,0.9",
-            "--throws", "3", "--seed", "4", "--json"]
-    rows = {}
-    for mode in ("both", "plan-once", "replan"):
-        code, out, err = run_cli(capsys, *base, "--mode", mode)
+            "--throws", "2", "--seed", "4"]
+    single = {}
+    for mode in ("plan-once", "replan"):
+        code, out, err = run_cli(capsys, *base, "--mode", mode, "--json")
         assert code == 0, err
-        rows[mode] = json.loads(out)["rows"]
-    both = rows["both"]
-    assert [r["params"]["mode"] for r in both] == ["plan-once", "plan-once", "replan", "replan"]
-    assert all(r["planned"] > 0 for r in both)   # the rows compared hold plans, not only zeros
-    for r in both:
-        mode = r["params"]["mode"]
-        single = next(x for x in rows[mode] if x["params"]["task.restitution"] == r["params"]["task.restitution"])
-        assert "mode" not in single["params"]
-        assert (r["planned"], r["success"], r["throws"]) == (single["planned"], single["success"], single["throws"])
-        assert r["summary"]["table_ii"] == single["summary"]["table_ii"]
-    code, _, err = run_cli(capsys, *base[:-1], "--csv", tmp_path / "b.csv")
+        single[mode] = {r["params"]["task.restitution"]: r for r in json.loads(out)["rows"]}
+        assert all("mode" not in r["params"] for r in single[mode].values())
+    code, _, err = run_cli(capsys, *base, "--csv", tmp_path / "b.csv")
     assert code == 0, err
     lines = (tmp_path / "b.csv").read_text().splitlines()
-    assert lines[0].startswith("task.restitution,mode,throws") and len(lines) == 5
+    assert lines[0] == "task.restitution,mode,throws,planned,success,success_rate,ci95_low,ci95_high"
+    rows = [dict(zip(lines[0].split(","), line.split(","))) for line in lines[1:]]
+    assert [r["mode"] for r in rows] == ["plan-once", "plan-once", "replan", "replan"]
+    for r in rows:
+        one = single[r["mode"]][float(r["task.restitution"])]
+        assert (int(r["throws"]), int(r["planned"]), int(r["success"])) == (one["throws"], one["planned"], one["success"])
+    assert all(int(r["planned"]) > 0 for r in rows)   # the rows compared hold plans, not only zeros

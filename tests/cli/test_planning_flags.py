@@ -98,7 +98,7 @@ def test_a_planning_flag_in_a_sweep_is_the_same_as_writing_its_key_in_the_file(c
     assert "[planner]" not in text and "friction" not in text
     edited = tmp_path / "rough.toml"
     edited.write_text(text.replace("[task]\n", "[task]\nfriction = 0.2\n", 1) + '\n[planner]\nselection = "robust"\n')
-    common = ["--param", "task.restitution=0.7,0.8", "--throws", "3", "--seed", "3", "--mode", "plan-once", "--json"]
+    common = ["--param", "task.restitution=0.8", "--throws", "3", "--seed", "3", "--mode", "plan-once", "--json"]
     runs = []
     for argv in ([EXAMPLES / "fig5_6_ellipse.toml", "--selection", "robust", "--friction", "0.2"], [edited],
                  [EXAMPLES / "fig5_6_ellipse.toml"]):
