@@ -20,7 +20,7 @@ from bat_opt.parallel import MAX_WORKERS, PROGRESS_ALWAYS, PROGRESS_INTERVAL, SC
 from bat_opt.planners import PlannerError, get_planner, make_options, planner_names
 from bat_opt.planners.base import cli_options
 from bat_opt.problem import (POLICIES, SELECTIONS, SWING_MODELS, ProblemError, check_friction, default_problem,
-                             load_problem)
+                             load_problem, toml_value)
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 #: stopped by Ctrl-C (SIGINT): 128 + 2, what a shell reports for a process that SIGINT ended
@@ -274,6 +274,18 @@ def given_overrides(args) -> dict:
         if value is not None:
             out[(table, key)] = (flag, value)
     return out
+
+
+def overrides_of(args) -> dict:
+    """The problem keys the command line sets, as {"table.key": value} (for a run's JSON and its
+    text header, so that what was planned for is on record)."""
+    return {f"{table}.{key}": value for (table, key), (_, value) in given_overrides(args).items()}
+
+
+def overrides_line(args) -> str:
+    """The text header's line of the problem keys the command line sets ("" if none)."""
+    given = overrides_of(args)
+    return "overrides " + ", ".join(f"{k} = {toml_value(v)}" for k, v in given.items()) if given else ""
 
 
 def apply_overrides(args, problem, strict: bool = True):

@@ -11,7 +11,7 @@ import numpy as np
 
 from bat_opt.cli.common import (EXIT_INTERRUPTED, EXIT_OK, MAX_RANDOM, SCAN, UsageError, apply_overrides, as_flag,
                                 bounded_int, check_distinct_outputs, check_output_path, check_plot_path, check_workers,
-                                given_overrides, interrupted_line, planner_options, planning_args, progress_arg,
+                                given_overrides, interrupted_line, overrides_line, overrides_of, planner_options, planning_args, progress_arg,
                                 progress_of, save, say, scheduler_args, seed_arg, write_file)
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import load_problem
@@ -73,11 +73,14 @@ def run(args) -> int:
     if args.json:
         done = stopped.done if stopped is not None else len(problems)
         print(json.dumps({"rows": compare.rows_as_dicts(rows), "summary": summary, "interrupted": stopped is not None,
-                          "problems_done": done, "problems_total": len(problems)}, indent=2))
+                          "problems_done": done, "problems_total": len(problems),
+                          **({"overrides": overrides_of(args)} if overrides_of(args) else {})}, indent=2))
     else:
         if stopped is not None:
             print(f"INTERRUPTED (Ctrl-C) after {stopped.done} of {stopped.total} problems: the summary counts the "
                   f"problems done")
+        if overrides_line(args):
+            print(overrides_line(args))
         print(compare.format_summary(summary))
     if stopped is not None:
         print(interrupted_line(stopped, "problems", (args.csv, args.plot)), file=sys.stderr)

@@ -9,7 +9,8 @@ from dataclasses import replace
 
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_OK, MAX_THROWS, UsageError, animate_arg,
                                 bounded_int, interrupted_line, progress_arg, progress_of,
-                                check_distinct_outputs, check_loop_hit_time, check_policy, load, planner_options,
+                                check_distinct_outputs, check_loop_hit_time, check_policy, load, overrides_line, overrides_of,
+                                planner_options,
                                 planning_args, check_animation_path, check_plot_path, check_workers, planner_arg,
                                 problem_arg, save, save_animation, say, scheduler_args, seed_arg)
 from bat_opt.plan import json_value
@@ -101,7 +102,8 @@ def run(args) -> int:
     if args.json:
         from bat_opt.sim.closed_loop import PAPER_TABLE_II, throw_record
 
-        doc = {"problem": problem.name, "seed": args.seed, "summaries": summaries,
+        doc = {"problem": problem.name, "seed": args.seed, **({"overrides": overrides_of(args)} if overrides_of(args) else {}),
+               "summaries": summaries,
                "paper_table_ii": PAPER_TABLE_II.get(key), "interrupted": stopped is not None,
                "throws_done": {mode: len(results[mode]) for mode in modes}}
         # the same per-throw records under both truths (ideal: its two attribution steps, no draws)
@@ -111,6 +113,8 @@ def run(args) -> int:
     else:
         print(f"problem   {problem.name}: {args.throws} throws, seed {args.seed}, planner {args.planner}"
               + (" (noiseless)" if args.noiseless else ""))
+        if overrides_line(args):
+            print(overrides_line(args))
         if stopped is not None:
             print(f"INTERRUPTED (Ctrl-C) after {stopped.done} of {stopped.total} throws ("
                   + ", ".join(f"{mode} {len(results[mode])}" for mode in modes)

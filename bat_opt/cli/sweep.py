@@ -9,7 +9,7 @@ from pathlib import Path
 
 from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, apply_overrides, bounded_int, check_distinct_outputs,
                                 check_loop_hit_time, check_output_path, check_plot_path, check_policy, check_workers,
-                                given_overrides, planner_arg, planner_options, planning_args, problem_arg,
+                                given_overrides, overrides_line, overrides_of, planner_arg, planner_options, planning_args, problem_arg,
                                 progress_arg, progress_of, save, say, scheduler_args, seed_arg, write_file)
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner, planner_names
@@ -89,11 +89,14 @@ def run(args) -> int:
                                      **({"noiseless": True} if args.noiseless else {}),
                                      **({"drop": args.drop} if args.drop is not None else {}),
                                      **({"truth": args.truth} if args.truth != "ideal" else {}),
+                                     **({"overrides": overrides_of(args)} if overrides_of(args) else {}),
                                      "throws": args.throws, "rows": rows}), indent=2))
     else:
         print(f"problem   {name}: {args.throws} throws per combination, seed {args.seed}, {' and '.join(modes)}, "
               f"planner {args.planner}" + (f", truth {args.truth}" if args.truth != "ideal" else "")
               + (" (noiseless)" if args.noiseless else ""))
+        if overrides_line(args):
+            print(overrides_line(args))
         from bat_opt.sim.closed_loop import planned_text, success_text
 
         for r in rows:   # success over the planned throws, the planned fraction beside it (simulate's)

@@ -108,3 +108,22 @@ def test_a_planning_flag_in_a_sweep_is_the_same_as_writing_its_key_in_the_file(c
     flags, file, plain = runs
     assert flags == file
     assert flags != plain   # the keys change the loop's plans, so the equality above is not vacuous
+
+
+def test_a_runs_output_says_which_problem_keys_the_command_line_set(capsys):
+    """simulate, compare and sweep put the planning flags they were given on record, in their JSON
+    ("overrides") and as a line of their text header; without flags there is no such key (bug
+    caught: a run whose output cannot tell that it was planned with friction)."""
+    runs = {
+        "simulate": ["simulate", "--throws", "1", "--mode", "plan-once", "--noiseless"],
+        "compare": ["compare", "--random", "1", "--planners", "discretised"],
+        "sweep": ["sweep", "--param", "task.restitution=0.8", "--throws", "1", "--mode", "plan-once", "--noiseless"],
+    }
+    for name, argv in runs.items():
+        code, out, err = run_cli(capsys, *argv, "--friction", "0.2", "--selection", "robust", "--json")
+        assert code in (0, 1), err
+        assert json.loads(out)["overrides"] == {"task.friction": 0.2, "planner.selection": "robust"}, name
+        code, out, err = run_cli(capsys, *argv, "--json")
+        assert "overrides" not in json.loads(out), name
+    code, out, err = run_cli(capsys, *runs["simulate"], "--friction", "0.2")
+    assert 'overrides planner.selection = "robust"' not in out and "overrides task.friction = 0.2" in out
