@@ -96,16 +96,13 @@ def _min_energy_search(problem: Problem, st: States, pick):
 
 def _robust_search(problem: Problem, st: States, pick):
     """The robust cost over the feasible set, rates across each state's feasible interval included
-    (docs/model.md, sec. 13); the energy decides where no state's miss can be linearised."""
-    P = problem
-    E = np.where(pick, state_energy(P, st), np.inf)
-    cost, rate, E = np.full(len(E), np.inf), st.theta1_dot.copy(), E.copy()
+    (docs/model.md, sec. 13); the energy decides (:func:`_min_energy_search`) where no state's miss
+    can be linearised."""
+    by_energy = _min_energy_search(problem, st, pick)
+    cost, rate, E = np.full(len(pick), np.inf), st.theta1_dot.copy(), by_energy[2].copy()
     where = np.nonzero(pick)[0]
-    rate[where], E[where], cost[where] = robust_rates(P, st, where)
-    if not np.isfinite(cost).any():
-        cost, rate, E = np.where(pick, state_energy(P, st), np.inf), st.theta1_dot, \
-            np.where(pick, state_energy(P, st), np.inf)
-    return cost, rate, E
+    rate[where], E[where], cost[where] = robust_rates(problem, st, where)
+    return (cost, rate, E) if np.isfinite(cost).any() else by_energy
 
 
 #: selection name -> (problem, states, pick mask) -> (cost [J], theta1_dot [rad/s], E [J]) per state
