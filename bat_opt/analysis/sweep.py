@@ -115,16 +115,23 @@ def combinations(params) -> list[dict]:
     return combos
 
 
-def problem_for(data: dict, combo: dict, name: str = ""):
-    """The problem of the file's tables ``data`` with the combination's keys set, validated; an
-    invalid value raises a SweepError that names the parameter."""
+def with_keys(data: dict, keys: dict) -> dict:
+    """A copy of the file's tables ``data`` with ``keys`` ({"table.key": value}) set; ``data`` is
+    left as it is. A key whose table is not a table raises a SweepError."""
     tables = {t: dict(v) if isinstance(v, dict) else v for t, v in data.items()}
-    for full, value in combo.items():
+    for full, value in keys.items():
         table, key = full.split(".", 1)
         tables.setdefault(table, {})
         if not isinstance(tables[table], dict):
             raise SweepError(f"--param {full}: [{table}] is not a table")
         tables[table][key] = value
+    return tables
+
+
+def problem_for(data: dict, combo: dict, name: str = ""):
+    """The problem of the file's tables ``data`` with the combination's keys set
+    (:func:`with_keys`), validated; an invalid value raises a SweepError that names the parameter."""
+    tables = with_keys(data, combo)
     try:
         return problem_from_dict(tables, name=name)
     except ProblemError as e:

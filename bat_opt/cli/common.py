@@ -19,6 +19,7 @@ from bat_opt.model.impact_models import IMPACT_MODELS
 from bat_opt.parallel import MAX_WORKERS, PROGRESS_ALWAYS, PROGRESS_INTERVAL, SCHEDULER_LOCAL, check_scheduler
 from bat_opt.planners import PlannerError, get_planner, make_options, planner_names
 from bat_opt.planners.base import cli_options
+from bat_opt.sim import MODES
 from bat_opt.problem import (POLICIES, SELECTIONS, SWING_MODELS, ProblemError, check_friction, default_problem,
                              load_problem, toml_value)
 
@@ -294,6 +295,7 @@ def apply_overrides(args, problem, strict: bool = True):
     use is an error (it would be silently ignored), unless ``strict`` is False (``compare``'s mixed
     shapes: it applies where the shape uses it)."""
     changes: dict[str, dict] = {}
+    flags: dict[str, dict] = {}
     used = problem.object.shape.sampling
     for (table, key), (flag, value) in given_overrides(args).items():
         if key in ("samples", "vertex_normals") and key != used:
@@ -302,12 +304,20 @@ def apply_overrides(args, problem, strict: bool = True):
                                  f"contacts are set by --{used.replace('_', '-')}")
             continue
         changes.setdefault(table, {})[key] = value
+        flags.setdefault(table, {})[key] = flag
     build = {"planner": lambda P, c: P.with_settings(**c), "model": lambda P, c: P.with_model(**c),
              "task": lambda P, c: P.with_task(**c)}
     for table, values in changes.items():
-        flags = {key: flag for (t, key), (flag, _) in given_overrides(args).items() if t == table}
-        problem = as_flag(lambda: build[table](problem, values), table, values, flags)
+        problem = as_flag(lambda: build[table](problem, values), table, values, flags[table])
     return as_flag(lambda: check_friction(problem), "task", {"friction": problem.task.friction})
+
+
+def check_policy_hit_time(args) -> None:
+    """--policy with a --hit-time T is refused: T fixes the hit time, the policy chooses among the
+    hit times of a scan."""
+    if args.policy is not None and isinstance(args.hit_time, float):
+        raise UsageError(f"--policy {args.policy}: does not apply with --hit-time {args.hit_time:g}, which fixes the "
+                         f"hit time (the policy chooses among the hit times of a scan); give one or the other")
 
 
 def check_policy(args, problem, planner) -> None:
@@ -320,9 +330,7 @@ def check_policy(args, problem, planner) -> None:
     if fixed and args.policy != fixed or not (planner.fixed_time or "policy" in planner.Options.__dataclass_fields__):
         raise UsageError(f"--policy {args.policy}: does not apply to --planner {planner.name}"
                          + (f", whose scan policy is {fixed}" if fixed else ", which does not scan hit times"))
-    if isinstance(args.hit_time, float):
-        raise UsageError(f"--policy {args.policy}: does not apply with --hit-time {args.hit_time:g}, which fixes the "
-                         f"hit time (the policy chooses among the hit times of a scan); give one or the other")
+    check_policy_hit_time(args)
     if problem.task.hit_time is not None:
         raise UsageError(f"--policy {args.policy}: does not apply: {args.problem} fixes the hit time (task.hit_time = "
                          f"{problem.task.hit_time:g}; the policy chooses among the hit times of a scan); give "
@@ -424,7 +432,7 @@ def hit_time_arg(p):
     p.add_argument("--ignore-hit-time", action="store_true", help="the same as --hit-time scan")
 
 
-def _scan_asked(args) -> bool:
+def scan_asked(args) -> bool:
     """--hit-time scan or --ignore-hit-time (both at once: refused)."""
     if args.ignore_hit_time and args.hit_time is not None:
         what = ("replaces the file's hit time anyway" if isinstance(args.hit_time, float) else
@@ -432,6 +440,37 @@ def _scan_asked(args) -> bool:
         raise UsageError(f"--ignore-hit-time: does not apply with --hit-time {args.hit_time}, which {what}; give one "
                          f"or the other")
     return args.ignore_hit_time or args.hit_time == SCAN
+
+
+def loop_args(p, mode_help: str) -> None:
+    """The closed loop's own flags, simulate's and sweep's alike: --mode (plan-once, replan, or
+    both, the default), --noiseless and --drop."""
+    p.add_argument("--mode", default="both", choices=(*MODES, "both"), help=mode_help)
+    p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
+    p.add_argument("--drop", type=float, default=None, metavar="P",
+                   help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
+
+
+def check_loop_args(args) -> None:
+    """Before any work: --drop is a probability below 1, --workers fits --scheduler
+    (:func:`check_workers`) and --planner can plan in the closed loop (one whose scan can be spread
+    over camera frames)."""
+    if args.drop is not None and not 0.0 <= args.drop < 1.0:
+        raise UsageError(f"--drop {args.drop}: must be in [0, 1)")
+    check_workers(args)
+    closed = [n for n in planner_names() if get_planner(n).incremental_scan]
+    if args.planner not in closed:
+        raise UsageError(f"--planner {args.planner}: the closed loop plans with one of {', '.join(closed)} (a planner "
+                         f"that can spread its scan over camera frames)")
+
+
+def loop_settings(args) -> list:
+    """One bat_opt.sim.closed_loop.LoopSettings per --mode (both: plan-once, then replan), with
+    --planner, noiseless with --noiseless."""
+    from bat_opt.sim.closed_loop import LoopSettings
+
+    modes = MODES if args.mode == "both" else (args.mode,)
+    return [(LoopSettings.noiseless if args.noiseless else LoopSettings)(mode=m, planner=args.planner) for m in modes]
 
 
 #: why a closed-loop command (simulate, sweep) takes no hit time
@@ -442,19 +481,20 @@ def check_loop_hit_time(args, hit_time, command: str) -> None:
     """The problem file's ``task.hit_time`` (``hit_time``, None if unset) cannot apply to a closed
     loop: refused unless --hit-time scan (or --ignore-hit-time) says to drop it (which in turn
     needs a hit time to drop); a --hit-time T is refused."""
-    scan = _scan_asked(args)
+    scan = scan_asked(args)
     if isinstance(args.hit_time, float):
         raise UsageError(f"--hit-time {args.hit_time:g}: does not apply to {command}: {LOOP_CHOOSES_HIT_TIME}")
     if hit_time is not None and not scan:
         raise UsageError(f"task.hit_time = {hit_time:g} ({args.problem}): does not apply to {command}: "
                          f"{LOOP_CHOOSES_HIT_TIME}; remove hit_time from [task], or give --hit-time scan")
     if hit_time is None and scan:
-        raise UsageError(f"{_scan_flag(args)}: does not apply: {args.problem or 'the built-in default problem'} sets "
-                         f"no [task] hit_time")
+        raise nothing_to_scan(args, args.problem or "the built-in default problem")
 
 
-def _scan_flag(args) -> str:
-    return "--ignore-hit-time" if args.ignore_hit_time else f"--hit-time {SCAN}"
+def nothing_to_scan(args, where: str) -> UsageError:
+    """The refusal of --hit-time scan (or --ignore-hit-time) where ``where`` sets no hit time."""
+    flag = "--ignore-hit-time" if args.ignore_hit_time else f"--hit-time {SCAN}"
+    return UsageError(f"{flag}: does not apply: {where} sets no [task] hit_time")
 
 
 def _file_mode(path: Path) -> int:
@@ -540,10 +580,9 @@ def apply_hit_time(args, problem, planner):
     ``--hit-time scan`` drops the file's; the file's ``task.hit_time`` is refused by a planner that
     chooses the hit time itself."""
     takes = "hit_time" in planner.Options.__dataclass_fields__
-    if _scan_asked(args):
+    if scan_asked(args):
         if problem.task.hit_time is None:
-            raise UsageError(f"{_scan_flag(args)}: does not apply: {args.problem or 'the built-in default problem'} "
-                             f"sets no [task] hit_time")
+            raise nothing_to_scan(args, args.problem or "the built-in default problem")
         return problem.with_task(hit_time=None)
     if args.hit_time is None:
         if problem.task.hit_time is not None and not takes:

@@ -9,10 +9,12 @@ import sys
 
 import numpy as np
 
-from bat_opt.cli.common import (EXIT_INTERRUPTED, EXIT_OK, MAX_RANDOM, SCAN, UsageError, apply_overrides, as_flag,
-                                bounded_int, check_distinct_outputs, check_output_path, check_plot_path, check_workers,
-                                given_overrides, interrupted_line, overrides_line, overrides_of, planner_options, planning_args, progress_arg,
-                                progress_of, save, say, scheduler_args, seed_arg, write_file)
+from bat_opt.cli.common import (EXIT_INTERRUPTED, EXIT_OK, MAX_RANDOM, UsageError, apply_overrides, as_flag,
+                                bounded_int, check_distinct_outputs, check_output_path, check_plot_path,
+                                check_policy_hit_time, check_workers, given_overrides, interrupted_line,
+                                nothing_to_scan, overrides_line, overrides_of, planner_options, planning_args,
+                                progress_arg, progress_of, save, say, scan_asked, scheduler_args, seed_arg,
+                                write_file)
 from bat_opt.planners import get_planner, planner_names
 from bat_opt.problem import load_problem
 
@@ -116,21 +118,16 @@ def _with_flags(args, problems, planners):
             raise UsageError(f"{flag} {value}: applies to none of the problems, whose shapes' contacts are set by "
                              + " and ".join(sorted({'--' + P.object.shape.sampling.replace('_', '-') for P in problems})))
     problems = [apply_overrides(args, P, strict=False) for P in problems]
-    scan = args.ignore_hit_time or args.hit_time == SCAN
-    if args.ignore_hit_time and args.hit_time is not None:
-        raise UsageError(f"--ignore-hit-time: does not apply with --hit-time {args.hit_time}; give one or the other")
-    if scan:
+    if scan_asked(args):
         if all(P.task.hit_time is None for P in problems):
-            raise UsageError(f"--hit-time {SCAN}: does not apply: no problem sets a [task] hit_time")
+            raise nothing_to_scan(args, "every problem")
         return [P.with_task(hit_time=None) for P in problems]
     if args.hit_time is not None:
         choosers = [n for n in planners if "hit_time" not in get_planner(n).Options.__dataclass_fields__]
         if choosers:
             raise UsageError(f"--hit-time {args.hit_time:g}: does not apply to --planners {', '.join(choosers)}, which "
                              f"choose the hit time themselves")
-        if args.policy is not None:
-            raise UsageError(f"--policy {args.policy}: does not apply with --hit-time {args.hit_time:g}, which fixes the "
-                             f"hit time (the policy chooses among the hit times of a scan); give one or the other")
+        check_policy_hit_time(args)
         t = args.hit_time
         return [as_flag(lambda: P.with_task(hit_time=t), "task", {"hit_time": t}) for P in problems]
     return problems

@@ -8,14 +8,14 @@ from collections import Counter
 from dataclasses import replace
 
 from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_OK, MAX_THROWS, UsageError, animate_arg,
-                                bounded_int, interrupted_line, progress_arg, progress_of,
-                                check_distinct_outputs, check_loop_hit_time, check_policy, load, overrides_line, overrides_of,
-                                planner_options,
-                                planning_args, check_animation_path, check_plot_path, check_workers, planner_arg,
-                                problem_arg, save, save_animation, say, scheduler_args, seed_arg)
+                                bounded_int, check_animation_path, check_distinct_outputs, check_loop_args,
+                                check_loop_hit_time, check_plot_path, check_policy, interrupted_line, load,
+                                loop_args, loop_settings, overrides_line, overrides_of, planner_arg, planner_options,
+                                planning_args, problem_arg, progress_arg, progress_of, save, save_animation, say,
+                                scheduler_args, seed_arg)
 from bat_opt.plan import json_value
-from bat_opt.sim import MODES, TRUTHS
-from bat_opt.planners import get_planner, planner_names
+from bat_opt.sim import TRUTHS
+from bat_opt.planners import get_planner
 
 NAME = "simulate"
 HELP = "closed-loop batting: camera, Kalman filter, Algorithm 1 (Table II)"
@@ -29,17 +29,13 @@ def add_arguments(p) -> None:
     seed_arg(p)
     planner_arg(p, "planner of each frame, one whose scan can be spread over camera frames (the others are "
                    "refused, with the list of those that can)")
-    p.add_argument("--mode", default="both", choices=(*MODES, "both"),
-                   help="plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
+    loop_args(p, "plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
     scheduler_args(p)
     p.add_argument("--truth", default="ideal", choices=TRUTHS,
                    help="ideal: the truth is the filter's flight model, the camera's noise and the commanded hit "
                         "plus the actuation noise; realistic: adds the problem's [sim] error sources (per-throw "
                         "drag, Magnus lift, camera latency, calibration, jitter, drops; docs/truth.md)")
     planning_args(p)
-    p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
-    p.add_argument("--drop", type=float, default=None, metavar="P",
-                   help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
     progress_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
     p.add_argument("--plot", metavar="FILE", help="target-error histograms per mode and one throw's flight")
@@ -53,15 +49,9 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     """Run the closed loop on hand throws and print Table II per mode."""
-    from bat_opt.sim.closed_loop import LoopSettings, format_summary, simulate_settings, summarize
+    from bat_opt.sim.closed_loop import format_summary, simulate_settings, summarize
 
-    if args.drop is not None and not 0.0 <= args.drop < 1.0:
-        raise UsageError(f"--drop {args.drop}: must be in [0, 1)")
-    check_workers(args)
-    closed_loop_planners = [n for n in planner_names() if get_planner(n).incremental_scan]
-    if args.planner not in closed_loop_planners:
-        raise UsageError(f"--planner {args.planner}: the closed loop plans with one of "
-                         f"{', '.join(closed_loop_planners)} (a planner that can spread its scan over camera frames)")
+    check_loop_args(args)
     check_plot_path(args.plot)
     animation = _check_animate(args)
     check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate), inputs=[args.problem])
@@ -78,13 +68,10 @@ def run(args) -> int:
     except ValueError as e:   # the throw never comes within reach: no hit region to throw at
         print(f"bat-opt: nothing to simulate: {e}", file=sys.stderr)
         return EXIT_INFEASIBLE
-    modes = ("plan-once", "replan") if args.mode == "both" else (args.mode,)
     from bat_opt.sim.truth import with_truth
 
-    settings_of = {}
-    for mode in modes:
-        settings = (LoopSettings.noiseless if args.noiseless else LoopSettings)(mode=mode, planner=args.planner)
-        settings_of[mode] = with_truth(settings, problem, args.seed, args.truth, args.drop)
+    settings_of = {S.mode: with_truth(S, problem, args.seed, args.truth, args.drop) for S in loop_settings(args)}
+    modes = tuple(settings_of)
     truth = settings_of[modes[0]].truth
     drop = settings_of[modes[0]].camera.drop_probability
     # every mode's throws are tasks of one run: one cluster, its workers' solvers built once

@@ -7,14 +7,16 @@ import io
 import json
 from pathlib import Path
 
-from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, apply_overrides, bounded_int, check_distinct_outputs,
-                                check_loop_hit_time, check_output_path, check_plot_path, check_policy, check_workers,
-                                given_overrides, overrides_line, overrides_of, planner_arg, planner_options, planning_args, problem_arg,
-                                progress_arg, progress_of, save, say, scheduler_args, seed_arg, write_file)
+from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, apply_overrides, bounded_int,
+                                check_distinct_outputs, check_loop_args, check_loop_hit_time, check_output_path,
+                                check_plot_path, check_policy, given_overrides, loop_args, loop_settings,
+                                overrides_line, overrides_of, planner_arg, planner_options, planning_args,
+                                problem_arg, progress_arg, progress_of, save, say, scheduler_args, seed_arg,
+                                write_file)
 from bat_opt.plan import json_value
-from bat_opt.planners import get_planner, planner_names
+from bat_opt.planners import get_planner
 from bat_opt.problem import DEFAULT_NAME, problem_data, problem_from_dict
-from bat_opt.sim import MODES, TRUTHS
+from bat_opt.sim import TRUTHS
 
 NAME = "sweep"
 HELP = "a parameter study: the closed loop's success rate over a grid of problem settings"
@@ -29,15 +31,11 @@ def add_arguments(p) -> None:
     p.add_argument("--throws", type=bounded_int("--throws", 1, MAX_THROWS), default=100, metavar="N",
                    help="hand throws per combination (the same throws for every combination)")
     seed_arg(p)
-    p.add_argument("--mode", default="both", choices=(*MODES, "both"),
-                   help="closed-loop mode, as simulate's: plan-once, replan, or both (each combination under each "
-                        "mode on the same throws; the rows' params then hold the mode)")
+    loop_args(p, "closed-loop mode, as simulate's: plan-once, replan, or both (each combination under each mode on "
+                 "the same throws; the rows' params then hold the mode)")
     p.add_argument("--truth", default="ideal", choices=TRUTHS,
                    help="the simulated truth (bat-opt simulate --truth); realistic: sim.* keys sweep its error sources "
                         "(refused under ideal, which has none)")
-    p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
-    p.add_argument("--drop", type=float, default=None, metavar="P",
-                   help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
     planner_arg(p, "planner of each frame: one that can spread its scan over camera frames")
     planning_args(p)
     scheduler_args(p)
@@ -50,16 +48,10 @@ def add_arguments(p) -> None:
 def run(args) -> int:
     """Simulate every combination and print (or write) its success rate with its interval."""
     from bat_opt.analysis import sweep
-    from bat_opt.sim.closed_loop import LoopSettings
 
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
-    if args.drop is not None and not 0.0 <= args.drop < 1.0:
-        raise UsageError(f"--drop {args.drop}: must be in [0, 1)")
-    check_workers(args)
-    if not get_planner(args.planner).incremental_scan:
-        closed = [n for n in planner_names() if get_planner(n).incremental_scan]
-        raise UsageError(f"--planner {args.planner}: the closed loop plans with one of {', '.join(closed)}")
+    check_loop_args(args)
     csv_path = check_output_path("--csv", args.csv)
     check_plot_path(args.plot)
     check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot), inputs=[args.problem])
@@ -76,9 +68,8 @@ def run(args) -> int:
         for combo in sweep.combinations(params):   # every combination validated before any work
             hit_time = sweep.problem_for(data, combo, name).task.hit_time   # (task.hit_time is not swept)
         check_loop_hit_time(args, hit_time, NAME)
-        modes = ("plan-once", "replan") if args.mode == "both" else (args.mode,)
-        settings = [(LoopSettings.noiseless if args.noiseless else LoopSettings)(mode=m, planner=args.planner)
-                    for m in modes]
+        settings = loop_settings(args)
+        modes = [S.mode for S in settings]
         rows = sweep.run(data, params, args.throws, args.seed, settings, scheduler=args.scheduler,
                          workers=args.workers, name=name, truth=args.truth, drop=args.drop,
                          progress=progress_of(args))
@@ -133,7 +124,6 @@ def _with_overrides(args, data: dict, params, name: str) -> dict:
     checked = apply_overrides(args, base)
     check_policy(args, checked.with_task(hit_time=None), get_planner(args.planner))
     planner_options(args, [args.planner])   # the loop's planners take none: a given one is refused
-    tables = {t: dict(v) if isinstance(v, dict) else v for t, v in data.items()}
-    for (table, key), (_, value) in given.items():
-        tables.setdefault(table, {})[key] = value
-    return tables
+    from bat_opt.analysis.sweep import with_keys
+
+    return with_keys(data, overrides_of(args))
