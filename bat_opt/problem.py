@@ -7,7 +7,6 @@ names the key, the value and what is allowed (``object.mass = -1.0: must be > 0 
 
 from __future__ import annotations
 
-import json
 import math
 import tomllib
 
@@ -16,75 +15,110 @@ from importlib import resources
 from pathlib import Path
 
 from bat_opt.errors import BatOptError
+from bat_opt.registry import Registry
+from bat_opt.schema import Key, key, keys_of, toml_value
 from bat_opt.model.arm import ENERGY_MODELS, Arm
-from bat_opt.model.constants import GRAVITY
+from bat_opt.model.constants import (GRAVITY, MAX_ANGLE, MAX_CALIBRATION_OFFSET, MAX_CALIBRATION_ROTATION,  # noqa: F401
+                                     MAX_CAMERA_LATENCY, MAX_DISTANCE, MAX_DRAG_SPREAD, MAX_FRAME_JITTER,
+                                     MAX_FRICTION, MAX_GRAVITY, MAX_INERTIA, MAX_JERK, MAX_JOINT_ACCELERATION,
+                                     MAX_JOINT_ANGLE, MAX_JOINT_RATE, MAX_LATENCY, MAX_LIFT_SLOPE, MAX_MASS,
+                                     MAX_SIZE, MAX_SPEED, MAX_SPIN, MAX_TIME, MAX_TORQUE)
 from bat_opt.model.flight import Flight, FreeFlight, reach_window
 from bat_opt.model.impact_models import IMPACT_MODELS, contact_law, impact_model
 #: how a planner chooses among the feasible hit states (docs/model.md, sec. 13): the registry
 from bat_opt.model.selection import SELECTIONS
 from bat_opt.model.shapes import SHAPES, Shape, ShapeError
-from bat_opt.model.swing import swing_budget
+from bat_opt.model.swing import SWING_MODELS, swing_budget
 
 
 class ProblemError(BatOptError, ValueError):
     """Invalid problem input; the message names the key, the value and what is allowed."""
 
 
-POLICIES = ("earliest", "min-energy")
-SWING_MODELS = ("paper", "jerk-limited")
-BRANCHES = ("auto", "standard", "mirrored")
+@dataclass(frozen=True)
+class ScanPolicy:
+    """How the scan of Algorithm 1 chooses among the hit times that have a plan."""
+
+    name: str
+    #: True: plan at the first hit time with enough feasible states (Algorithm 1, which stops
+    #: there); False: the best plan over every scanned hit time
+    first: bool
+    summary: str = ""   #: one line for the docs
+
+
+#: name -> ScanPolicy, in registration order (``[planner] policy``, ``--policy``)
+POLICIES: Registry = Registry("scan policy")
+POLICIES.register("earliest", ScanPolicy("earliest", True, "Algorithm 1: the first hit time with a plan"))
+POLICIES.register("min-energy", ScanPolicy("min-energy", False, "the least energy over all scanned hit times"))
 
 
 @dataclass(frozen=True)
 class ObjectSpec:
     """The flying object: its outline and its inertia."""
 
-    shape: Shape      #: the outline (a registered :class:`bat_opt.model.shapes.Shape`)
-    mass: float       #: m_o [kg]
-    inertia: float    #: sigma_o about the centre of mass [kg m^2]
+    shape: Shape      #: the outline (a registered :class:`bat_opt.model.shapes.Shape`; the key ``shape`` names it)
+    mass: float = key(kind="float", help="m_o", unit="kg", lo=0.0, lo_open=True, limit=MAX_MASS)
+    inertia: float = key(kind="float", help="sigma_o, about the centre of mass", unit="kg m^2", lo=0.0, lo_open=True,
+                         limit=MAX_INERTIA)
 
 
 @dataclass(frozen=True)
 class Task:
     """What the hit must achieve, and when planning starts."""
-    target: tuple[float, float]                    #: d [m]
-    restitution: float = 0.8                       #: energetic coefficient e, Sec. II-B
-    friction: float = 0.0                          #: Coulomb coefficient mu at the bat (0: frictionless, the paper)
-    initial_pose: tuple[float, float] = (0.0, 3.0)  #: arm at rest here at t = 0 [rad]
-    planning_latency: float = 0.005                #: tau_p [s], (30)
-    hit_time: float | None = None                  #: plan for this hit time [s]; None: scan
+
+    target: tuple[float, float] = key(kind="vec2", help="d; must lie beyond the bat's reach", unit="m",
+                                      limit=MAX_DISTANCE)
+    restitution: float = key(0.8, kind="float", help="energetic coefficient e (Sec. II-B)", lo=0.0, hi=1.0)
+    friction: float = key(0.0, kind="float", help="Coulomb coefficient mu between bat and object (0: frictionless, "
+                          "the paper)", lo=0.0, limit=MAX_FRICTION, flag="--friction", metavar="MU")
+    initial_pose: tuple[float, float] = key((0.0, 3.0), kind="vec2", help="the arm is at rest here at t = 0",
+                                            unit="rad", limit=MAX_JOINT_ANGLE)
+    planning_latency: float = key(0.005, kind="float", help="tau_p, (30)", unit="s", lo=0.0, limit=MAX_LATENCY)
+    hit_time: float | None = key(None, kind="float", help="plan for this hit time; absent: scan (Algorithm 1)",
+                                 unit="s", lo=0.0, lo_open=True, limit=MAX_TIME, example=0.39)
 
 
 @dataclass(frozen=True)
 class Model:
     """Which model of the paper each part uses (docs/model.md, secs. 4-6)."""
-    impact: str = "rigid"    #: "rigid" (exact J M^-1 J^T) | "paper" (the printed W)
-    energy: str = "rigid"    #: "rigid" (1/2 qdot^T M qdot + U) | "paper" (the printed T_i)
-    gravity: float = GRAVITY  #: [m/s^2]
-    #: "paper": (29) as printed (the acceleration steps, unbounded jerk); "jerk-limited": (29)
-    #: with the jerk ramps, tau_k >= |theta_k_dot| / delta_k + delta_k / j_k, so that a
-    #: jerk-limited (Ruckig) swing always fits the plan's time budget
-    swing: str = "paper"
+
+    impact: str = key("rigid", kind="str", choices=IMPACT_MODELS, flag="--impact",
+                      help='the impact model: "rigid" (the exact J M^-1 J^T) or "paper" (the printed W)')
+    energy: str = key("rigid", kind="str", choices=ENERGY_MODELS, flag="--energy",
+                      help='the energy model: "rigid" (1/2 qdot^T M qdot + U) or "paper" (the printed T_i)')
+    gravity: float = key(GRAVITY, kind="float", help="gravity; Figs. 5-6 used 9.8", unit="m/s^2", lo=0.0,
+                         lo_open=True, limit=MAX_GRAVITY)
+    swing: str = key("paper", kind="str", choices=SWING_MODELS, flag="--swing-model",
+                     help='(29) as printed ("paper") or with the jerk ramps ("jerk-limited": every Ruckig swing '
+                          'fits the plan)')
 
 
 @dataclass(frozen=True)
 class PlannerSettings:
     """How the discretised planner samples and scans (Algorithm 1)."""
-    #: contact samples on the n_x > 0 half of a smooth boundary. benchmarks/sampling_tradeoff.py
-    #: measures energy ~ 49 J / N above the dense optimum and ~0.94 ms per hit time at 400, 1.1 ms
-    #: at 800: 400 is the largest count inside the 1 ms per hit time budget (docs/measurements, "Speed")
-    samples: int = 400
-    vertex_normals: int = 11      #: polygon: normals per vertex (the paper's 11, Sec. V)
-    time_step: float = 0.005      #: hit-time increment of the scan (Algorithm 1, line 18) [s]
-    policy: str = "earliest"      #: "earliest" (Algorithm 1) | "min-energy" over the scan
-    min_feasible: int = 1         #: "P reasonably large": feasible states needed at a hit time
-    #: keep only hits after which the arm can brake to rest (jerk-limited, bat_opt.model.braking
-    #: .braking_distance) without leaving Theta: the follow-through constraint
-    brake: bool = False
-    #: "min-energy": the paper's minimum-energy hit state; "robust": the least of
-    #: E + w E[m^2], E[m^2] the expected squared miss at the target under :class:`Uncertainty`
-    #: (docs/model.md, sec. 13)
-    selection: str = "min-energy"
+
+    #: benchmarks/sampling_tradeoff.py measures energy ~ 49 J / N above the dense optimum and
+    #: ~0.94 ms per hit time at 400, 1.1 ms at 800: 400 is the largest count inside the 1 ms per
+    #: hit time budget (docs/measurements, "Speed")
+    samples: int = key(400, kind="int", lo=2, hi=100_000, flag="--samples",
+                       help="contact samples per hit time on the n_x > 0 half of a smooth boundary")
+    vertex_normals: int = key(11, kind="int", lo=1, hi=1000, flag="--vertex-normals",
+                              help="polygon: normals per vertex, strictly inside its normal cone (the paper's 11)")
+    time_step: float = key(0.005, kind="float", help="hit-time increment of the scan (Algorithm 1, line 18)",
+                           unit="s", lo=1e-4, hi=1.0)
+    policy: str = key("earliest", kind="str", choices=POLICIES, flag="--policy",
+                      help='the scan policy: "earliest" (Algorithm 1: the first hit time with a plan) | '
+                           '"min-energy" (the least energy over the scan)')
+    min_feasible: int = key(1, kind="int", lo=1,
+                            help='feasible states a hit time needs to be used ("P reasonably large")')
+    #: the follow-through constraint: braking is jerk-limited (bat_opt.model.braking.braking_distance)
+    brake: bool = key(False, kind="bool", flag="--brake",
+                      help="only hits after which the arm can brake to rest inside its joint ranges")
+    #: "robust": E + w E[m^2], E[m^2] the expected squared miss at the target under
+    #: :class:`Uncertainty` (docs/model.md, sec. 13)
+    selection: str = key("min-energy", kind="str", choices=SELECTIONS, flag="--selection",
+                         help='"min-energy" (the paper\'s) | "robust": the least E + w E[miss^2] at the target '
+                              '(docs/model.md, sec. 13)')
 
 
 #: Default standard deviations of the object's state at the hit (x, y [m], vx, vy [m/s], angle
@@ -174,6 +208,10 @@ class Uncertainty:
         return Phi @ S @ np.swapaxes(Phi, -1, -2)
 
 
+def _held(default, help_):
+    return key(default, kind="float", help=help_, unit="rad", limit=MAX_JOINT_ANGLE)
+
+
 @dataclass(frozen=True)
 class Wam:
     """How the planar joints map to the 4-DOF WAM (the mapping: bat_opt.trajectory.wam).
@@ -185,14 +223,17 @@ class Wam:
     (``mirrored_joint3``); pi is outside joint 3's +-2.8 rad, which the export check reports.
     """
 
-    rate: float = 500.0                 #: control rate [Hz] (libbarrett's 2 ms loop)
-    joint1: float = 0.0                 #: held [rad]
-    joint3: float = 0.0                 #: held, standard branch [rad]
-    mirrored_joint3: float = math.pi    #: held, mirrored branch [rad]
-    joint2_offset: float = -math.pi / 2
-    joint2_sign: float = 1.0
-    joint4_offset: float = 0.0
-    joint4_sign: float = 1.0
+    rate: float = key(500.0, kind="float", help="control rate of the exported commands (libbarrett's 2 ms loop)",
+                      unit="Hz", lo=10.0, hi=10_000.0)
+    joint1: float = _held(0.0, "held")
+    joint3: float = _held(0.0, "held, standard branch")
+    mirrored_joint3: float = _held(math.pi, "held, mirrored branch")
+    joint2_offset: float = _held(-math.pi / 2, "WAM joint 2 at theta1 = 0")
+    joint2_sign: float = key(1.0, kind="float", choices=(1.0, -1.0), help="WAM joint 2 turns with (1) or against "
+                             "(-1) theta1")
+    joint4_offset: float = _held(0.0, "WAM joint 4 at theta2 = 0")
+    joint4_sign: float = key(1.0, kind="float", choices=(1.0, -1.0), help="WAM joint 4 turns with (1) or against "
+                             "(-1) theta2")
     #: mechanical ranges of WAM joints 1..4 [rad]
     ranges: tuple = ((-2.6, 2.6), (-2.0, 2.0), (-2.8, 2.8), (-0.9, 3.1))
 
@@ -210,25 +251,24 @@ class Sim:
     defaults are the realistic truth; ``--truth ideal`` (today's truth) ignores the table.
     """
 
-    #: the arm's truth: "mujoco" (the WAM's joint controller in MuJoCo tracking the command stream,
-    #: docs/truth.md) or "ideal" (the commanded hit state plus Sec. V's actuation noise)
-    arm: str = "mujoco"
-    #: per-throw drag coefficient C_d (1 + u), u uniform in [-drag_spread, drag_spread] [-]
-    drag_spread: float = 0.2
-    #: Magnus lift of a ball, C_L = magnus * S with the spin parameter S = r |omega| / |v| [-]
-    magnus: float = 1.0
-    #: camera latency the loop does not know: a frame shows the object this many frames earlier [frames]
-    camera_latency: float = 1.0
-    #: per-run calibration offset of the camera, one sigma per axis [m]
-    calibration_offset: float = 0.002
-    #: per-run calibration rotation of the camera about J1, one sigma [rad]
-    calibration_rotation: float = 0.002
-    #: frame-time jitter, one sigma: a frame is exposed this far off its time stamp [s]
-    frame_jitter: float = 0.0002
-    #: probability that a camera frame is dropped [-]
-    drop: float = 0.02
-    #: Coulomb coefficient of the truth's impact at the bat [-] (the planner assumes task.friction)
-    mu: float = 0.0
+    arm: str = key("mujoco", kind="str", choices=SIM_ARMS,
+                   help='the arm\'s truth: "mujoco" (the WAM\'s controller in MuJoCo) | "ideal" (the commanded '
+                        'hit plus Sec. V\'s noise)')
+    drag_spread: float = key(0.2, kind="float", lo=0.0, limit=MAX_DRAG_SPREAD,
+                             help="per-throw C_d (1 + u), u uniform in [-drag_spread, drag_spread]")
+    magnus: float = key(1.0, kind="float", lo=0.0, limit=MAX_LIFT_SLOPE,
+                        help="a ball's Magnus lift C_L = magnus * r |omega| / |v|")
+    camera_latency: float = key(1.0, kind="float", unit="frames", lo=0.0, limit=MAX_CAMERA_LATENCY,
+                                help="a frame shows the object this many frames before its time stamp")
+    calibration_offset: float = key(0.002, kind="float", unit="m", lo=0.0, limit=MAX_CALIBRATION_OFFSET,
+                                    help="per-run calibration offset of the camera, one sigma per axis")
+    calibration_rotation: float = key(0.002, kind="float", unit="rad", lo=0.0, limit=MAX_CALIBRATION_ROTATION,
+                                      help="per-run calibration rotation of the camera about J1, one sigma")
+    frame_jitter: float = key(0.0002, kind="float", unit="s", lo=0.0, limit=MAX_FRAME_JITTER,
+                              help="exposure time off the time stamp, one sigma")
+    drop: float = key(0.02, kind="float", lo=0.0, hi=1.0, hi_open=True, help="probability that a camera frame is dropped")
+    mu: float = key(0.0, kind="float", lo=0.0, limit=MAX_FRICTION,
+                    help="Coulomb coefficient of the truth's impact (the planner assumes task.friction)")
 
 
 @dataclass(frozen=True)
@@ -304,215 +344,142 @@ class Problem:
 
     @property
     def swing_eps(self) -> tuple[float, float]:
-        """delta_k / j_k added to (29) by the jerk-limited swing model, else zeros."""
-        if self.model.swing == "jerk-limited":
-            return tuple(d / j for d, j in zip(self.arm.phi, self.arm.jerk))
-        return (0.0, 0.0)
+        """(eps_1, eps_2) [s] the problem's swing model adds to (29) (bat_opt.model.swing.SwingModel:
+        delta_k / j_k for "jerk-limited", zeros for "paper")."""
+        return SWING_MODELS.lookup(self.model.swing).eps(self.arm)
 
     def with_settings(self, **changes) -> "Problem":
         """A copy with planner settings changed (validated like the file's)."""
         data = {f.name: getattr(self.planner, f.name) for f in fields(PlannerSettings)}
         data.update(changes)
-        return replace(self, planner=_build(PlannerSettings, data, "planner", _PLANNER))
+        return replace(self, planner=_build(PlannerSettings, data, "planner"))
 
     def with_model(self, **changes) -> "Problem":
         """A copy with model choices changed (validated like the file's)."""
         data = {f.name: getattr(self.model, f.name) for f in fields(Model)}
         data.update(changes)
-        return replace(self, model=_build(Model, data, "model", _MODEL))
+        return replace(self, model=_build(Model, data, "model"))
 
     def with_task(self, **changes) -> "Problem":
         """A copy with task fields changed (validated like the file's)."""
         data = {f.name: getattr(self.task, f.name) for f in fields(Task)}
         data.update(changes)
-        return replace(self, task=_check_task(_build(Task, data, "task", _TASK)))
+        return replace(self, task=_check_task(_build(Task, data, "task")))
 
 
 # --- schema ----------------------------------------------------------------------------------
-# key -> (kind, check, required). kinds: "float", "int", "str", "vec2", "range", "vertices".
+# Each table's keys are declared once, on its dataclass (bat_opt.schema.key); the tables below
+# are read off those declarations.
 
-#: Magnitudes beyond which a number does not describe a batting problem [SI]. Every number of a
-#: problem is held to one of them, so that no value the model computes overflows a float; the
-#: problem-file reference (docs/problem-files.md) lists them.
-MAX_DISTANCE = 100.0        #: throw position, target [m]
-MAX_SPEED = 50.0            #: throw speed [m/s] (the fastest thrown balls reach about 45 m/s)
-MAX_SPIN = 1000.0           #: throw angular velocity [rad/s]
-MAX_ANGLE = 1000.0          #: throw angle [rad]
-MAX_SIZE = 10.0             #: object dimensions, arm lengths [m]
-MAX_MASS = 1000.0           #: masses [kg]
-MAX_INERTIA = 1000.0        #: inertias [kg m^2]
-MAX_TIME = 60.0             #: hit time [s]
-MAX_LATENCY = 10.0          #: planning latency tau_p [s]
-MAX_GRAVITY = 100.0         #: [m/s^2]
-MAX_JOINT_ANGLE = 100.0     #: joint ranges, initial pose, WAM offsets [rad]
-MAX_JOINT_RATE = 1000.0     #: Omega [rad/s]
-MAX_JOINT_ACCELERATION = 1e5   #: Phi [rad/s^2]
-MAX_JERK = 1e8              #: [rad/s^3]
-MAX_TORQUE = 1e5            #: [N m]
-MAX_FRICTION = 10.0         #: Coulomb coefficient at the bat [-] (rubber on rubber is about 1-2)
-MAX_DRAG_SPREAD = 0.9       #: [sim] drag_spread: C_d stays positive [-]
-MAX_LIFT_SLOPE = 10.0       #: [sim] magnus: ten times the documented lift [-]
-MAX_CAMERA_LATENCY = 10.0   #: [sim] camera_latency [frames]
-MAX_CALIBRATION_OFFSET = 0.1   #: [sim] calibration_offset [m]
-MAX_CALIBRATION_ROTATION = 0.1  #: [sim] calibration_rotation [rad]
-MAX_FRAME_JITTER = 0.005    #: [sim] frame_jitter [s] (less than a frame at 150 fps)
+_SHAPE_KEY = Key("str", "the outline", choices=SHAPES, required=True)
 
 
-def _g(v) -> str:
-    return f"{v:g}"
+def _object_keys() -> dict[str, Key]:
+    """[object]: ``shape``, every registered shape's parameters (a key shared by two shapes has
+    one kind: the first shape's declaration), then the mass and the inertia."""
+    shape_keys: dict[str, Key] = {}
+    for cls in SHAPES.values():
+        for name, k in cls.keys.items():
+            shape_keys.setdefault(name, k)
+    return {"shape": _SHAPE_KEY, **shape_keys, **keys_of(ObjectSpec)}
 
 
-def _pos(unit, hi=None):
-    if hi is None:
-        return (lambda v: v > 0, f"must be > 0 {unit}".strip())
-    return (lambda v: 0 < v <= hi,
-            lambda v: f"must be > 0 {unit}".strip() if not v > 0 else f"must be at most {_g(hi)} {unit}".strip())
+@dataclass(frozen=True)
+class Table:
+    """One table of a problem file: its keys (each a :class:`bat_opt.schema.Key`), what it is
+    for, and whether a file must have it."""
+
+    keys: dict
+    help: str
+    required: bool = False
 
 
-def _nonneg(unit, hi=None):
-    if hi is None:
-        return (lambda v: v >= 0, f"must be >= 0 {unit}".strip())
-    return (lambda v: 0 <= v <= hi,
-            lambda v: f"must be >= 0 {unit}".strip() if not v >= 0 else f"must be at most {_g(hi)} {unit}".strip())
-
-
-def _abs_upto(hi, unit):
-    return (lambda v: abs(v) <= hi, f"must be in [-{_g(hi)}, {_g(hi)}] {unit}".strip())
-
-
-def _each_upto(hi, unit):
-    """Both components of a pair (a vector, a range) at most hi in magnitude."""
-    return (lambda v: max(abs(v[0]), abs(v[1])) <= hi, f"must have both components in [-{_g(hi)}, {_g(hi)}] {unit}")
-
-
-def _both_pos(what, hi, unit):
-    return (lambda v: 0 < v[0] <= hi and 0 < v[1] <= hi, f"both {what} must be in (0, {_g(hi)}] {unit}")
-
-
-def _choice(options):
-    """A check that a value is one of ``options`` (a registry: the choices, and the message naming
-    them, are read when the check runs, so a strategy registered after import is accepted)."""
-    return (lambda v: v in options, lambda v: "must be one of " + ", ".join(f'"{o}"' for o in options))
-
-
-_ANY = (lambda v: True, "")
-
-_OBJECT = {
-    "shape": ("str", _choice(tuple(SHAPES)), True),
-    "mass": ("float", _pos("kg", MAX_MASS), True),
-    "inertia": ("float", _pos("kg m^2", MAX_INERTIA), True),
+#: the tables of a problem file, in the order the reference lists them
+TABLES = {
+    "object": Table(_object_keys(), "the flying object: its outline and its inertia", True),
+    "throw": Table(keys_of(FreeFlight), "the object's state at t = 0, when planning starts", True),
+    "task": Table(keys_of(Task), "what the hit must achieve, and when planning starts", True),
+    "arm": Table(keys_of(Arm), "Table I: WAM joints 2 and 4 with the bat"),
+    "model": Table(keys_of(Model), "which model of the paper each part uses (docs/model.md, secs. 4-6)"),
+    "planner": Table(keys_of(PlannerSettings), "how the discretised planner samples and scans (Algorithm 1)"),
+    "wam": Table(keys_of(Wam), "the planar joints on the WAM: joint 2 = sign theta1 + offset, joint 4 likewise"),
+    "sim": Table(keys_of(Sim), "the error sources of `simulate --truth realistic` (docs/truth.md); 0 turns one off"),
 }
+_TABLES = {name: t.keys for name, t in TABLES.items()}
+_REQUIRED_TABLES = tuple(name for name, t in TABLES.items() if t.required)
 
 
-def _size_ok(v) -> bool:
-    flat = [v] if isinstance(v, float) else [x for p in v for x in (p if isinstance(p, tuple) else (p,))]
-    return all(abs(x) <= MAX_SIZE for x in flat)
+# --- the reference (docs/problem-files.md), written from the schema ---------------------------
+
+#: the column at which the reference's comments start
+_COMMENT_COLUMN = 29
 
 
-# every registered shape's parameters (a key shared by two shapes has one kind), at most
-# MAX_SIZE in magnitude; the shape checks the rest
-_SIZE = (_size_ok, f"must be at most {_g(MAX_SIZE)} m in magnitude (a larger object is not batted)")
-_OBJECT.update({key: (kind, _SIZE, False) for cls in SHAPES.values() for key, kind in cls.keys.items()})
-_THROW = {
-    "position": ("vec2", _each_upto(MAX_DISTANCE, "m (a throw from farther away is not a batting problem)"), True),
-    "velocity": ("vec2", (lambda v: math.hypot(*v) <= MAX_SPEED,
-                          f"must be a speed <= {_g(MAX_SPEED)} m/s (faster is not a batting problem)"), True),
-    "angle": ("float", _abs_upto(MAX_ANGLE, "rad"), False),
-    "angular_velocity": ("float", _abs_upto(MAX_SPIN, "rad/s"), False),
-}
-_TASK = {
-    "target": ("vec2", _each_upto(MAX_DISTANCE, "m"), True),
-    "restitution": ("float", (lambda v: 0 <= v <= 1, "must be in [0, 1]"), False),
-    "friction": ("float", (lambda v: 0 <= v <= MAX_FRICTION, f"must be in [0, {_g(MAX_FRICTION)}]"), False),
-    "initial_pose": ("vec2", _each_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "planning_latency": ("float", _nonneg("s", MAX_LATENCY), False),
-    "hit_time": ("float", _pos("s", MAX_TIME), False),
-}
-_MODEL = {
-    "impact": ("str", _choice(IMPACT_MODELS), False),
-    "energy": ("str", _choice(ENERGY_MODELS), False),
-    "gravity": ("float", _pos("m/s^2", MAX_GRAVITY), False),
-    "swing": ("str", _choice(SWING_MODELS), False),
-}
-_PLANNER = {
-    "samples": ("int", (lambda v: 2 <= v <= 100_000, "must be an integer in [2, 100000]"), False),
-    "vertex_normals": ("int", (lambda v: 1 <= v <= 1000, "must be an integer in [1, 1000]"), False),
-    "time_step": ("float", (lambda v: 1e-4 <= v <= 1.0, "must be in [1e-4, 1] s"), False),
-    "policy": ("str", _choice(POLICIES), False),
-    "min_feasible": ("int", (lambda v: v >= 1, "must be an integer >= 1"), False),
-    "brake": ("bool", _ANY, False),
-    "selection": ("str", _choice(SELECTIONS), False),
-}
-_ARM = {name: ("float", _pos("m", MAX_SIZE), False) for name in ("l1", "l2", "lb", "d1", "d2", "db")}
-_ARM.update({name: ("float", _pos("kg", MAX_MASS), False) for name in ("m1", "m2", "mb")})
-_ARM.update({name: ("float", _pos("kg m^2", MAX_INERTIA), False) for name in ("sigma1", "sigma2", "sigmab")})
-_ARM.update({
-    "theta1_range": ("range", _each_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "theta2_range": ("range", _each_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "theta2_branch": ("str", _choice(BRANCHES), False),
-    "omega": ("vec2", _both_pos("limits", MAX_JOINT_RATE, "rad/s"), False),
-    "phi": ("vec2", _both_pos("limits", MAX_JOINT_ACCELERATION, "rad/s^2"), False),
-    "jerk": ("vec2", _both_pos("limits", MAX_JERK, "rad/s^3"), False),
-    "torque": ("vec2", _both_pos("limits", MAX_TORQUE, "N m"), False),
-})
-def _sign(v):
-    return v in (-1.0, 1.0)
+def _key_help(table: str, name: str, k: Key) -> str:
+    """A key's help with its unit; a shape parameter's says which shapes take it."""
+    if table == "object" and name != "shape" and name not in keys_of(ObjectSpec):
+        text = "; ".join(f"{cls.kind}: {cls.keys[name].help}" for cls in SHAPES.values() if name in cls.keys)
+    else:
+        text = k.help
+    return f"{text} [{k.unit}]" if k.unit else text
 
 
-_WAM = {
-    "rate": ("float", (lambda v: 10 <= v <= 10_000, "must be in [10, 10000] Hz"), False),
-    "joint1": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "joint3": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "mirrored_joint3": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "joint2_offset": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "joint2_sign": ("float", (_sign, "must be 1 or -1"), False),
-    "joint4_offset": ("float", _abs_upto(MAX_JOINT_ANGLE, "rad"), False),
-    "joint4_sign": ("float", (_sign, "must be 1 or -1"), False),
-}
-_SIM = {
-    "arm": ("str", _choice(SIM_ARMS), False),
-    "drag_spread": ("float", _nonneg("", MAX_DRAG_SPREAD), False),
-    "magnus": ("float", _nonneg("", MAX_LIFT_SLOPE), False),
-    "camera_latency": ("float", _nonneg("frames", MAX_CAMERA_LATENCY), False),
-    "calibration_offset": ("float", _nonneg("m", MAX_CALIBRATION_OFFSET), False),
-    "calibration_rotation": ("float", _nonneg("rad", MAX_CALIBRATION_ROTATION), False),
-    "frame_jitter": ("float", _nonneg("s", MAX_FRAME_JITTER), False),
-    "drop": ("float", (lambda v: 0 <= v < 1, "must be in [0, 1)"), False),
-    "mu": ("float", _nonneg("", MAX_FRICTION), False),
-}
-_TABLES = {"object": _OBJECT, "throw": _THROW, "task": _TASK, "arm": _ARM, "model": _MODEL, "planner": _PLANNER,
-           "wam": _WAM, "sim": _SIM}
-_REQUIRED_TABLES = ("object", "throw", "task")
+def reference_toml() -> str:
+    """The problem-file reference: every key of every table, with the built-in default problem's
+    value (a key without one commented out, with an example value) and its help. Its uncommented
+    lines are the built-in default problem; docs/problem-files.md shows it (tests/test_readme.py)."""
+    data = problem_data(None)
+
+    def line(text: str, comment: str) -> str:
+        return f"{text:<{_COMMENT_COLUMN - 1}} # {comment}" if comment else text
+
+    out = []
+    for table, t in TABLES.items():
+        if out:
+            out.append("")
+        out.append(line(f"[{table}]", t.help))
+        given = data.get(table, {})
+        shape = given.get("shape")
+        for name, k in t.keys.items():
+            shape_key = table == "object" and name not in _OBJECT_COMMON
+            if name in given:
+                text = f"{name} = {toml_value(given[name])}"
+            elif k.default is not None and not shape_key:
+                text = f"{name} = {toml_value(k.default)}"
+            else:
+                example = k.example if k.example is not None else k.default
+                text = f"# {name} = {toml_value(example)}"
+            if shape_key and shape is not None and name in SHAPES[shape].keys and name not in given:
+                raise AssertionError(f"the default problem's shape {shape} needs object.{name}")
+            comment = _key_help(table, name, k)
+            if k.kind == "str" and k.choices is not None and not all(f'"{c}"' in comment for c in k.choices):
+                comment = " | ".join(toml_value(c) for c in k.choices) + ": " + comment
+            out.append(line(text, comment))
+    return "\n".join(out) + "\n"
 
 
-_BARE_KEY = frozenset("ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789_-")
-
-
-def toml_value(v) -> str:
-    """``v`` written as TOML writes it (``true``, ``"rigid"``, ``[1.5, 0.1]``, ``nan``,
-    ``{a = 1}``): errors echo a problem file's value in the language the user wrote it in, not as
-    Python prints it (``True``, ``'rigid'``)."""
-    if isinstance(v, bool):
-        return "true" if v else "false"
-    if isinstance(v, str):
-        # a TOML basic string: JSON's escapes (\" \\ \n \t \uXXXX) are TOML's
-        return json.dumps(v, ensure_ascii=False)
-    if isinstance(v, float):
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(v, int):
-        return str(v)
-    if isinstance(v, (list, tuple)):
-        return "[" + ", ".join(toml_value(x) for x in v) + "]"
-    if isinstance(v, dict):
-        key = lambda k: k if k and set(k) <= _BARE_KEY else toml_value(str(k))
-        return "{" + ", ".join(f"{key(k)} = {toml_value(x)}" for k, x in v.items()) + "}"
-    if hasattr(v, "isoformat"):   # TOML's dates and times (tomllib: datetime, date, time)
-        return v.isoformat()
-    return str(v)
+def reference_markdown() -> str:
+    """The key reference: per table, each key's kind, what is allowed (the physical bounds and the
+    limits beyond which a number is not a batting problem), its default and its command-line flag."""
+    kinds = {"float": "number", "int": "integer", "bool": "true/false", "str": "string", "vec2": "[x, y]",
+             "range": "[low, high]", "vertices": "[[x, y], ...]"}
+    out = []
+    for table, t in TABLES.items():
+        out += [f"### `[{table}]`", "", t.help[0].upper() + t.help[1:] + ("; required." if t.required else "."), "",
+                "| key | kind | allowed | default | flag | meaning |", "|---|---|---|---|---|---|"]
+        for name, k in t.keys.items():
+            if k.required:
+                default = "required"
+            elif table == "object" and name not in _OBJECT_COMMON:
+                default = "the shape's"
+            else:
+                default = "absent" if k.default is None else f"`{toml_value(k.default)}`"
+            flag = f"`{k.flag}`" if k.flag else ""
+            allowed = k.allowed().replace("|", "\\|")
+            out.append(f"| `{name}` | {kinds[k.kind]} | {allowed} | {default} | {flag} | "
+                       f"{_key_help(table, name, k).replace('|', chr(92) + '|')} |")
+        out.append("")
+    return "\n".join(out)
 
 
 def _number(key, v, integer=False):
@@ -560,20 +527,22 @@ def _values(data, table: str, schema: dict) -> dict:
     if unknown:
         raise ProblemError(f"{table}.{unknown[0]}: unknown key; allowed keys are {', '.join(schema)}")
     out = {}
-    for key, (kind, (check, msg), required) in schema.items():
-        if key not in data or data[key] is None:
-            if required:
-                raise ProblemError(f"{table}.{key}: missing; it has no default")
+    for name, k in schema.items():
+        if name not in data or data[name] is None:
+            if k.required:
+                raise ProblemError(f"{table}.{name}: missing; it has no default")
             continue
-        v = _coerce(f"{table}.{key}", kind, data[key])
-        if not check(v):
-            raise ProblemError(f"{table}.{key} = {toml_value(data[key])}: {msg(v) if callable(msg) else msg}")
-        out[key] = v
+        v = _coerce(f"{table}.{name}", k.kind, data[name])
+        wrong = k.violation(v)
+        if wrong:
+            raise ProblemError(f"{table}.{name} = {toml_value(data[name])}: {wrong}")
+        out[name] = v
     return out
 
 
-def _build(cls, data: dict, table: str, schema: dict):
-    return cls(**_values(data, table, schema))
+def _build(cls, data: dict, table: str):
+    """The dataclass ``cls`` of table ``table`` from its validated values."""
+    return cls(**_values(data, table, _TABLES[table]))
 
 
 def _check_task(task: Task) -> Task:
@@ -585,22 +554,22 @@ def _check_task(task: Task) -> Task:
 
 def _object(data) -> ObjectSpec:
     """[object]: the shape named by ``shape``, built from its own keys (the registry's)."""
-    values = _values(data, "object", _OBJECT)
+    values = _values(data, "object", _TABLES["object"])
     cls = SHAPES[values["shape"]]
     takes = ", ".join(f"object.{k}" for k in cls.keys)
-    for key in cls.keys:
-        if key not in values:
-            raise ProblemError(f"object.{key}: missing; required for shape = \"{cls.kind}\"")
-    for key in values:
-        if key not in _OBJECT_COMMON and key not in cls.keys:
-            raise ProblemError(f"object.{key}: not used by shape = \"{cls.kind}\" (it takes {takes})")
+    for name in cls.keys:
+        if name not in values:
+            raise ProblemError(f"object.{name}: missing; required for shape = \"{cls.kind}\"")
+    for name in values:
+        if name not in _OBJECT_COMMON and name not in cls.keys:
+            raise ProblemError(f"object.{name}: not used by shape = \"{cls.kind}\" (it takes {takes})")
     try:
         shape = cls.from_keys(**{k: values[k] for k in cls.keys})
     except ShapeError as e:
         raise ProblemError(f"object.{e.key} = {toml_value(data[e.key])}: {e.why}") from None
-    for key, kind in cls.keys.items():
-        if kind == "vertices":
-            _check_centre_inside(key, data[key], values[key])
+    for name, k in cls.keys.items():
+        if k.kind == "vertices":
+            _check_centre_inside(name, data[name], values[name])
     return ObjectSpec(shape, values["mass"], values["inertia"])
 
 
@@ -629,7 +598,7 @@ def _check_centre_inside(key, given, vertices) -> None:
                        f"mass is its centroid [{cx:.6g}, {cy:.6g}]: subtract it from every vertex)")
 
 
-_OBJECT_COMMON = ("shape", "mass", "inertia")
+_OBJECT_COMMON = ("shape", *keys_of(ObjectSpec))
 
 
 def check_friction(problem: Problem) -> Problem:
@@ -659,14 +628,14 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
         if t not in data:
             raise ProblemError(f"[{t}]: missing table; it has no default")
     obj = _object(data["object"])
-    throw = _build(FreeFlight, data["throw"], "throw", _THROW)
-    task = _check_task(_build(Task, data["task"], "task", _TASK))
-    arm = _build(Arm, data.get("arm", {}), "arm", _ARM)
-    model = _build(Model, data.get("model", {}), "model", _MODEL)
+    throw = _build(FreeFlight, data["throw"], "throw")
+    task = _check_task(_build(Task, data["task"], "task"))
+    arm = _build(Arm, data.get("arm", {}), "arm")
+    model = _build(Model, data.get("model", {}), "model")
     flight = replace(throw, g=model.gravity)
-    planner = _build(PlannerSettings, data.get("planner", {}), "planner", _PLANNER)
-    wam = _build(Wam, data.get("wam", {}), "wam", _WAM)
-    sim = _build(Sim, data.get("sim", {}), "sim", _SIM)
+    planner = _build(PlannerSettings, data.get("planner", {}), "planner")
+    wam = _build(Wam, data.get("wam", {}), "wam")
+    sim = _build(Sim, data.get("sim", {}), "sim")
     given = frozenset(f"{t}.{k}" for t, table in data.items() if isinstance(table, dict) for k in table)
     problem = Problem(obj, flight, task, arm, model, planner, name, wam, given, sim)
     t1, t2 = task.initial_pose

@@ -84,11 +84,12 @@ def _layer(module: str) -> str:
 
 
 #: the layers every layer may import (the bottom: they import nothing of bat_opt)
-EVERYWHERE = {"errors", "registry"}
+EVERYWHERE = {"errors", "registry", "schema"}
 #: layer -> the layers it may import (docs/architecture.md), besides EVERYWHERE
 ALLOWED = {
     "errors": set(),
     "registry": set(),
+    "schema": set(),
     "model": {"model"},
     "extras": set(),
     "parallel": {"extras"},

@@ -14,14 +14,11 @@ import tempfile
 from pathlib import Path
 
 from bat_opt.errors import BatOptError
-from bat_opt.model.arm import ENERGY_MODELS
-from bat_opt.model.impact_models import IMPACT_MODELS
 from bat_opt.parallel import MAX_WORKERS, PROGRESS_ALWAYS, PROGRESS_INTERVAL, SCHEDULER_LOCAL, check_scheduler
 from bat_opt.planners import PlannerError, get_planner, make_options, planner_names
 from bat_opt.planners.base import cli_options
 from bat_opt.sim import MODES
-from bat_opt.problem import (POLICIES, SELECTIONS, SWING_MODELS, ProblemError, check_friction, default_problem,
-                             load_problem, toml_value)
+from bat_opt.problem import TABLES, ProblemError, check_friction, default_problem, load_problem, toml_value
 
 EXIT_OK, EXIT_INFEASIBLE, EXIT_USAGE = 0, 1, 2
 #: stopped by Ctrl-C (SIGINT): 128 + 2, what a shell reports for a process that SIGINT ended
@@ -178,23 +175,21 @@ def planner_arg(p, help_=None):
 #: the problem keys every subcommand that plans takes as flags, each declared once: (flag,
 #: table, key, help, argparse keywords). A value is checked by the problem's own schema (the
 #: error names the flag), so no bound is kept here; choices are the registries themselves.
-PROBLEM_FLAGS = (
-    ("--samples", "planner", "samples", "contact samples per hit time of a smooth shape",
-     {"type": int, "metavar": "N"}),
-    ("--vertex-normals", "planner", "vertex_normals", "polygon: normals per vertex", {"type": int, "metavar": "N"}),
-    ("--policy", "planner", "policy", "scan policy: earliest (Algorithm 1: the first hit time with a plan) or "
-     "min-energy (the least energy over the scanned hit times)", {"choices": POLICIES}),
-    ("--selection", "planner", "selection", "choice among the feasible hit states: minimum energy, or 'robust', "
-     "the least energy + w x expected squared miss at the target (docs/model.md, sec. 13)", {"choices": SELECTIONS}),
-    ("--brake", "planner", "brake", "only hits after which the arm can brake to rest inside its joint ranges",
-     {"action": "store_true", "default": None}),
-    ("--impact", "model", "impact", "impact model", {"choices": IMPACT_MODELS}),
-    ("--energy", "model", "energy", "energy model", {"choices": ENERGY_MODELS}),
-    ("--swing-model", "model", "swing", "(29) as printed ('paper') or with the jerk ramps ('jerk-limited')",
-     {"choices": SWING_MODELS}),
-    ("--friction", "task", "friction", "Coulomb coefficient between bat and object (0: frictionless)",
-     {"type": float, "metavar": "MU"}),
-)
+def _flag_kwargs(name: str, k) -> dict:
+    """argparse's keywords for the flag of the problem key ``name`` (:class:`bat_opt.schema.Key`)."""
+    if k.kind == "bool":
+        return {"action": "store_true", "default": None}
+    if k.choices is not None:
+        return {"choices": k.choices}
+    return {"type": {"int": int, "float": float}[k.kind],
+            "metavar": k.metavar or ("N" if k.kind == "int" else name.upper())}
+
+
+#: (flag, table, key, help, argparse keywords) of every problem key that declares a flag
+#: (bat_opt.schema.Key.flag), in the problem file's table order: generated from the schema, so a
+#: key that gains a flag is accepted by every planning subcommand, with its help and choices
+PROBLEM_FLAGS = tuple((k.flag, table, name, k.help, _flag_kwargs(name, k))
+                      for table, t in TABLES.items() for name, k in t.keys.items() if k.flag)
 
 
 def _dest(flag: str) -> str:

@@ -18,8 +18,21 @@ from dataclasses import dataclass
 import numpy as np
 
 from bat_opt.registry import Registry
+from bat_opt.schema import key
 from bat_opt.model.backend import dot, ops, wrap_into
-from bat_opt.model.constants import GRAVITY
+from bat_opt.model.constants import GRAVITY, MAX_INERTIA, MAX_JERK, MAX_JOINT_ACCELERATION, MAX_JOINT_ANGLE, \
+    MAX_JOINT_RATE, MAX_MASS, MAX_SIZE, MAX_TORQUE
+
+#: the branches of Theta_2 an arm can swing in ("auto": the one that holds the initial pose)
+BRANCHES = ("auto", "standard", "mirrored")
+
+
+def _positive(unit: str, limit: float):
+    """The declaration of a positive [arm] quantity in ``unit``, at most ``limit``."""
+    return lambda default, help_: key(default, kind="float", help=help_, unit=unit, lo=0.0, lo_open=True, limit=limit)
+
+
+_length, _mass, _inertia = _positive("m", MAX_SIZE), _positive("kg", MAX_MASS), _positive("kg m^2", MAX_INERTIA)
 
 
 @dataclass(frozen=True)
@@ -27,35 +40,44 @@ class Arm:
     """Physical parameters of the arm, link 2 and the bat (defaults: Table I).
 
     Lengths in m, masses in kg, inertias in kg m^2 *about the joint* J_k (docs/model.md, sec. 3:
-    Table I's sigma_2 and sigma_b are about J2), ranges in rad, rad/s, rad/s^2.
+    Table I's sigma_2 and sigma_b are about J2), ranges in rad, rad/s, rad/s^2. Each field is
+    a key of the problem file's ``[arm]`` table (bat_opt.schema: its unit, bounds and help).
     """
 
-    l1: float = 0.55        #: link 1, J1 to J2 [m]
-    l2: float = 0.35        #: link 2, J2 to the bat's near end [m]
-    lb: float = 0.265       #: bat length [m]; the bat spans (l2, l2 + lb] along link 2, (18)
-    d1: float = 0.3426      #: J1 to link 1's centre of mass [m]
-    d2: float = 0.1446      #: J2 to link 2's centre of mass [m]
-    db: float = 0.4423      #: J2 to the bat's centre of mass [m]
-    m1: float = 5.6772      #: [kg]
-    m2: float = 1.0651      #: [kg]
-    mb: float = 0.3433      #: [kg]
-    sigma1: float = 0.2929  #: link 1 about J1 [kg m^2]
-    sigma2: float = 0.0412  #: link 2 about J2 [kg m^2]
-    sigmab: float = 0.0704  #: bat about J2 [kg m^2]
-    theta1_range: tuple[float, float] = (-0.429, 3.571)  #: Theta_1 [rad]
-    theta2_range: tuple[float, float] = (-0.9, 3.1)      #: Theta_2, standard branch [rad]
+    l1: float = _length(0.55, "J1 to J2 (link 1)")
+    l2: float = _length(0.35, "J2 to the bat's near end")
+    lb: float = _length(0.265, "bat length; the bat spans (l2, l2 + lb] along link 2, (18)")
+    d1: float = _length(0.3426, "J1 to link 1's centre of mass")
+    d2: float = _length(0.1446, "J2 to link 2's centre of mass")
+    db: float = _length(0.4423, "J2 to the bat's centre of mass")
+    m1: float = _mass(5.6772, "link 1")
+    m2: float = _mass(1.0651, "link 2")
+    mb: float = _mass(0.3433, "the bat")
+    sigma1: float = _inertia(0.2929, "link 1 about J1")
+    sigma2: float = _inertia(0.0412, "link 2 about J2")
+    sigmab: float = _inertia(0.0704, "the bat about J2")
+    theta1_range: tuple[float, float] = key((-0.429, 3.571), kind="range", help="Theta_1", unit="rad",
+                                            limit=MAX_JOINT_ANGLE)
+    theta2_range: tuple[float, float] = key((-0.9, 3.1), kind="range", help="Theta_2, standard branch", unit="rad",
+                                            limit=MAX_JOINT_ANGLE)
     #: "standard" uses theta2_range; "mirrored" its negation [-3.1, 0.9] (WAM joint 3 turned
     #: by pi); "auto" the branch that contains the initial pose (standard if both do).
-    theta2_branch: str = "auto"
-    omega: tuple[float, float] = (0.85, 5.0)   #: |theta_k_dot| limits, Omega_k [rad/s]
-    phi: tuple[float, float] = (8.0, 60.0)     #: |theta_k_ddot| limits delta_k, Phi_k [rad/s^2]
+    theta2_branch: str = key("auto", kind="str", choices=BRANCHES,
+                             help="\"standard\" | \"mirrored\" (its negation: WAM joint 3 at pi) | \"auto\": the "
+                                  "initial pose's (standard first)")
+    omega: tuple[float, float] = key((0.85, 5.0), kind="vec2", help="|theta_k_dot| limits Omega", unit="rad/s",
+                                     lo=0.0, lo_open=True, limit=MAX_JOINT_RATE)
+    phi: tuple[float, float] = key((8.0, 60.0), kind="vec2", help="|theta_k_ddot| limits Phi (delta_k)",
+                                   unit="rad/s^2", lo=0.0, lo_open=True, limit=MAX_JOINT_ACCELERATION)
     #: |theta_k_dddot| limits for jerk-limited commands [rad/s^3]: Phi reached in 10 ms, five
     #: cycles of the WAM's 500 Hz loop (the paper's profile has unbounded jerk; no WAM jerk
     #: limit is published)
-    jerk: tuple[float, float] = (800.0, 6000.0)
+    jerk: tuple[float, float] = key((800.0, 6000.0), kind="vec2", help="|theta_k_dddot| limits of the commands",
+                                    unit="rad/s^3", lo=0.0, lo_open=True, limit=MAX_JERK)
     #: joint torque limits of WAM joints 2 and 4 [N m]: the efforts of a public WAM URDF
     #: (60, 60, 45, 30 for J1..J4); motor-spec continuous torques are about 84 and 27
-    torque: tuple[float, float] = (60.0, 30.0)
+    torque: tuple[float, float] = key((60.0, 30.0), kind="vec2", help="joint torque limits of WAM joints 2 and 4",
+                                      unit="N m", lo=0.0, lo_open=True, limit=MAX_TORQUE)
 
     def theta2_limits(self, branch: str) -> tuple[float, float]:
         """Theta_2 as (lo, hi) [rad] for ``branch``: theta2_range for "standard", its negation

@@ -27,3 +27,30 @@ DEGENERATE_LEAD = 1e-12
 #: Distance of a re-simulated contact point from the planned one that still counts as the
 #: same contact [m].
 SAME_CONTACT_TOL = 1e-6
+
+# --- the limits of a batting problem -----------------------------------------------------------
+#: Magnitudes beyond which a number does not describe a batting problem [SI]. Every number of a
+#: problem file is held to one of them (its key's ``limit``, bat_opt.schema.Key), so that no
+#: value the model computes overflows a float; the problem-file reference lists each key's.
+MAX_DISTANCE = 100.0        #: throw position, target [m]
+MAX_SPEED = 50.0            #: throw speed [m/s] (the fastest thrown balls reach about 45 m/s)
+MAX_SPIN = 1000.0           #: throw angular velocity [rad/s]
+MAX_ANGLE = 1000.0          #: throw angle [rad]
+MAX_SIZE = 10.0             #: object dimensions, arm lengths [m]
+MAX_MASS = 1000.0           #: masses [kg]
+MAX_INERTIA = 1000.0        #: inertias [kg m^2]
+MAX_TIME = 60.0             #: hit time [s]
+MAX_LATENCY = 10.0          #: planning latency tau_p [s]
+MAX_GRAVITY = 100.0         #: [m/s^2]
+MAX_JOINT_ANGLE = 100.0     #: joint ranges, initial pose, WAM offsets [rad]
+MAX_JOINT_RATE = 1000.0     #: Omega [rad/s]
+MAX_JOINT_ACCELERATION = 1e5   #: Phi [rad/s^2]
+MAX_JERK = 1e8              #: [rad/s^3]
+MAX_TORQUE = 1e5            #: [N m]
+MAX_FRICTION = 10.0         #: Coulomb coefficient at the bat [-] (rubber on rubber is about 1-2)
+MAX_DRAG_SPREAD = 0.9       #: [sim] drag_spread: C_d stays positive [-]
+MAX_LIFT_SLOPE = 10.0       #: [sim] magnus: ten times the documented lift [-]
+MAX_CAMERA_LATENCY = 10.0   #: [sim] camera_latency [frames]
+MAX_CALIBRATION_OFFSET = 0.1   #: [sim] calibration_offset [m]
+MAX_CALIBRATION_ROTATION = 0.1  #: [sim] calibration_rotation [rad]
+MAX_FRAME_JITTER = 0.005    #: [sim] frame_jitter [s] (less than a frame at 150 fps)

@@ -16,7 +16,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from bat_opt.model.constants import GRAVITY
+from bat_opt.schema import key
+from bat_opt.model.constants import GRAVITY, MAX_ANGLE, MAX_DISTANCE, MAX_SPEED, MAX_SPIN
 
 #: Sampling step of :func:`reach_window` before bisection [s]: the object moves under 1 cm
 #: per step at 10 m/s, far less than any bat-reach disc it is tested against.
@@ -52,12 +53,17 @@ def flight_state(x0, y0, vx0, vy0, angle0, omega0, g, t):
 @dataclass(frozen=True)
 class FreeFlight:
     """The paper's flight: gravity only, constant spin, from the state at t = 0 (a problem
-    file's ``[throw]`` table)."""
+    file's ``[throw]`` table: its keys are the fields declared with bat_opt.schema.key; g is
+    the problem's model.gravity)."""
 
-    position: tuple[float, float]     #: centre of mass at t = 0 [m]
-    velocity: tuple[float, float]     #: [m/s]
-    angle: float = 0.0                #: body rotation at t = 0 [rad]
-    angular_velocity: float = 0.0     #: [rad/s]
+    #: centre of mass at t = 0 [m]
+    position: tuple[float, float] = key(kind="vec2", help="centre of mass", unit="m", limit=MAX_DISTANCE,
+                                        why="(a throw from farther away is not a batting problem)")
+    velocity: tuple[float, float] = key(kind="vec2", help="velocity of the centre of mass", unit="m/s",
+                                        limit=MAX_SPEED, norm="a speed", why="(faster is not a batting problem)")
+    #: body rotation at t = 0 [rad]
+    angle: float = key(0.0, kind="float", help="body rotation", unit="rad", limit=MAX_ANGLE)
+    angular_velocity: float = key(0.0, kind="float", help="spin", unit="rad/s", limit=MAX_SPIN)
     g: float = GRAVITY                #: [m/s^2]
 
     horizon = math.inf

@@ -8,10 +8,41 @@ tau = r_k + tau_k / 2, and the constraints (26), tau > tau_k, (29) and (30) beco
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+from typing import Callable
+
 import numpy as np
 
+from bat_opt.registry import Registry
 from bat_opt.model.backend import _NP as _NP_OPS, cubic_root_triple, ops
 from bat_opt.model.arm import Arm, contact_jacobian_n
+
+
+@dataclass(frozen=True)
+class SwingModel:
+    """How (29) bounds each joint's acceleration time: ``eps(arm)`` is the (eps_1, eps_2) [s]
+    added to tau_k >= |theta_k_dot| / delta_k (:func:`timing_bounds`)."""
+
+    name: str
+    eps: Callable[[Arm], tuple]
+    summary: str = ""    #: one line for the docs
+
+
+#: name -> SwingModel, in registration order (the problem's ``[model] swing``, ``--swing-model``)
+SWING_MODELS: Registry = Registry("swing model")
+
+
+def register_swing_model(model: SwingModel) -> SwingModel:
+    """Make ``model`` available under ``model.name`` (``[model] swing``)."""
+    return SWING_MODELS.register(model.name, model)
+
+
+register_swing_model(SwingModel("paper", lambda arm: (0.0, 0.0),
+                                "(29) as printed: the acceleration steps, unbounded jerk"))
+register_swing_model(SwingModel(
+    "jerk-limited", lambda arm: tuple(d / j for d, j in zip(arm.phi, arm.jerk)),
+    "(29) with the jerk ramps, tau_k >= |theta_k_dot| / delta_k + delta_k / j_k, so that a jerk-limited "
+    "(Ruckig) swing always fits the plan's time budget"))
 
 
 def swing_budget(t_hit, tau_p):

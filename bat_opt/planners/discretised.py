@@ -51,7 +51,8 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
     t_start = time.perf_counter()
     P = problem
     hit_time = P.task.hit_time if hit_time is None else hit_time
-    policy = policy or P.planner.policy
+    stop_at_first = POLICIES.lookup(policy or P.planner.policy).first   # Algorithm 1: the first hit time with a plan
+
     def fail(status, reason, removed=None, scanned=0):
         return Plan.failed(P, PLANNER, status, reason, eliminated={k: int(v) for k, v in (removed or {}).items()},
                            t_hit=float(hit_time) if hit_time is not None else float("nan"),
@@ -75,7 +76,7 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
             times = times[times >= scan_from - 1e-12][:max_hit_times]
             if len(times) == 0:
                 return fail(Status.NO_TIME, f"no hit time left to scan after t = {scan_from:.3f} s")
-        chunks = time_chunks(P, times, EARLIEST_CHUNK if policy == "earliest" else None)
+        chunks = time_chunks(P, times, EARLIEST_CHUNK if stop_at_first else None)
 
     removed_total: dict = {}
     contacts_total = 0
@@ -88,7 +89,7 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
         contacts_total += st.contacts * len(chunk)
         good = st.per_time() >= P.planner.min_feasible
         if good.any():
-            if policy == "earliest":
+            if stop_at_first:
                 first = int(np.argmax(good))
                 pick = st.feasible & (st.ti == first)
             else:
@@ -98,7 +99,7 @@ def plan(problem: Problem, hit_time: float | None = None, policy: str | None = N
             i = int(np.argmin(cost))
             if best is None or cost[i] < best[3]:   # ties keep the earlier chunk, as one argmin would
                 best = (st, i, float(E[i]), float(cost[i]), float(rate[i]))
-            if policy == "earliest":
+            if stop_at_first:
                 # Algorithm 1 stops at the first usable hit time: the count is the scan's, not the chunk's
                 scanned += first + 1
                 break

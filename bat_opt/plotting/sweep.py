@@ -8,29 +8,12 @@ import math
 import numpy as np
 from matplotlib.figure import Figure
 
-_LENGTH, _MASS, _INERTIA, _ANGLE = "m", "kg", "kg m^2", "rad"
-#: the unit of every numeric problem key ("-": dimensionless), for the sweep's axes; string and
-#: boolean keys (a category) have none. bat_opt.problem's schema is the list of keys
-#: (tests/plotting/test_sweep_plot.py checks that every numeric key has its unit here)
-UNITS = {
-    **{f"object.{k}": _LENGTH for k in ("semi_axes", "radius", "vertices", "half_length")},
-    "object.mass": _MASS, "object.inertia": _INERTIA,
-    "throw.position": _LENGTH, "throw.velocity": "m/s", "throw.angle": _ANGLE, "throw.angular_velocity": "rad/s",
-    "task.target": _LENGTH, "task.restitution": "-", "task.friction": "-", "task.initial_pose": _ANGLE,
-    "task.planning_latency": "s", "task.hit_time": "s",
-    **{f"arm.{k}": _LENGTH for k in ("l1", "l2", "lb", "d1", "d2", "db")},
-    **{f"arm.{k}": _MASS for k in ("m1", "m2", "mb")},
-    **{f"arm.{k}": _INERTIA for k in ("sigma1", "sigma2", "sigmab")},
-    "arm.theta1_range": _ANGLE, "arm.theta2_range": _ANGLE, "arm.omega": "rad/s", "arm.phi": "rad/s^2",
-    "arm.jerk": "rad/s^3", "arm.torque": "N m",
-    "model.gravity": "m/s^2",
-    "planner.samples": "-", "planner.vertex_normals": "-", "planner.time_step": "s", "planner.min_feasible": "-",
-    "wam.rate": "Hz", **{f"wam.{k}": _ANGLE for k in ("joint1", "joint3", "mirrored_joint3", "joint2_offset",
-                                                      "joint4_offset")},
-    "wam.joint2_sign": "-", "wam.joint4_sign": "-",
-    "sim.drag_spread": "-", "sim.magnus": "-", "sim.camera_latency": "frames", "sim.calibration_offset": _LENGTH,
-    "sim.calibration_rotation": _ANGLE, "sim.frame_jitter": "s", "sim.drop": "-", "sim.mu": "-",
-}
+from bat_opt.problem import TABLES
+
+#: the unit of every numeric problem key ("-": dimensionless), for the sweep's axes: the unit each
+#: key declares (bat_opt.schema.Key); string and boolean keys (a category) have none
+UNITS = {f"{table}.{name}": k.unit or "-" for table, t in TABLES.items() for name, k in t.keys.items()
+         if k.kind not in ("str", "bool")}
 #: markers and line styles of the series, in turn, so that series with equal values stay apart
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 LINESTYLES = ("-", "--", ":", "-.")

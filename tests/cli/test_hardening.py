@@ -42,7 +42,7 @@ def with_line(table, key, value):
     ("object", "mass", "1e308", "object.mass = 1e+308: must be at most 1000 kg"),
     ("task", "target", "[1e308, 0]", "task.target = [1e+308, 0]: must have both components in [-100, 100] m"),
     ("task", "hit_time", "1e308", "task.hit_time = 1e+308: must be at most 60 s"),
-    ("arm", "phi", "[1e20, 1e20]", "arm.phi = [1e+20, 1e+20]: both limits must be in (0, 100000] rad/s^2"),
+    ("arm", "phi", "[1e20, 1e20]", "arm.phi = [1e+20, 1e+20]: must have both components in (0, 100000] rad/s^2"),
     ("model", "gravity", "1e300", "model.gravity = 1e+300: must be at most 100 m/s^2"),
     ("object", "semi_axes", "[1e300, 0.05]", "object.semi_axes = [1e+300, 0.05]: must be at most 10 m in magnitude"),
     ("task", "target", "[0.0, 0.0]", "task.target = [0.0, 0.0]: must be farther from J1 than the bat reaches (1.165 m"),

@@ -90,13 +90,37 @@ def test_series_with_equal_values_do_not_hide_each_other(rows):
         assert np.max(np.abs(x - np.array([0.4, 0.7, 1.0]))) < 0.15 * 0.3
 
 
-def test_every_numeric_problem_key_has_a_unit():
-    """Bug caught: a numeric key added to the problem schema without its unit, which the sweep's
-    axis would then show bare."""
-    numeric = {f"{t}.{k}" for t, table in schema._TABLES.items() for k, (kind, _, _) in table.items()
-               if kind not in ("str", "bool")}
-    assert numeric - set(UNITS) == set()
-    assert set(UNITS) - numeric == set(), "a unit for a key the schema does not have"
+_LENGTH, _MASS, _INERTIA, _ANGLE = "m", "kg", "kg m^2", "rad"
+#: the unit of every numeric problem key, written out from what each key is ("-": dimensionless)
+EXPECTED_UNITS = {
+    **{f"object.{k}": _LENGTH for k in ("semi_axes", "radius", "vertices", "half_length")},
+    "object.mass": _MASS, "object.inertia": _INERTIA,
+    "throw.position": _LENGTH, "throw.velocity": "m/s", "throw.angle": _ANGLE, "throw.angular_velocity": "rad/s",
+    "task.target": _LENGTH, "task.restitution": "-", "task.friction": "-", "task.initial_pose": _ANGLE,
+    "task.planning_latency": "s", "task.hit_time": "s",
+    **{f"arm.{k}": _LENGTH for k in ("l1", "l2", "lb", "d1", "d2", "db")},
+    **{f"arm.{k}": _MASS for k in ("m1", "m2", "mb")},
+    **{f"arm.{k}": _INERTIA for k in ("sigma1", "sigma2", "sigmab")},
+    "arm.theta1_range": _ANGLE, "arm.theta2_range": _ANGLE, "arm.omega": "rad/s", "arm.phi": "rad/s^2",
+    "arm.jerk": "rad/s^3", "arm.torque": "N m",
+    "model.gravity": "m/s^2",
+    "planner.samples": "-", "planner.vertex_normals": "-", "planner.time_step": "s", "planner.min_feasible": "-",
+    "wam.rate": "Hz", **{f"wam.{k}": _ANGLE for k in ("joint1", "joint3", "mirrored_joint3", "joint2_offset",
+                                                      "joint4_offset")},
+    "wam.joint2_sign": "-", "wam.joint4_sign": "-",
+    "sim.drag_spread": "-", "sim.magnus": "-", "sim.camera_latency": "frames", "sim.calibration_offset": _LENGTH,
+    "sim.calibration_rotation": _ANGLE, "sim.frame_jitter": "s", "sim.drop": "-", "sim.mu": "-",
+}
+
+
+def test_every_numeric_problem_key_has_its_unit():
+    """The units the keys declare (which the sweep's axes, the reference and --help show) are the
+    units each quantity has, written out here by hand. Bugs caught: a numeric key added without its
+    unit (the axis would show it bare), a unit typed wrong on a declaration (rad/s for rad/s^2)."""
+    numeric = {f"{t}.{k}" for t, table in schema.TABLES.items() for k, key in table.keys.items()
+               if key.kind not in ("str", "bool")}
+    assert numeric == set(EXPECTED_UNITS)
+    assert UNITS == EXPECTED_UNITS
 
 
 def test_sweep_prints_the_interval_once_with_the_planned_fraction(run, tmp_path):

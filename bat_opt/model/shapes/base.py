@@ -10,6 +10,8 @@ from __future__ import annotations
 from typing import ClassVar, Protocol, runtime_checkable
 
 from bat_opt.errors import BatOptError
+from bat_opt.model.constants import MAX_SIZE
+from bat_opt.schema import Key
 
 
 class ShapeError(BatOptError, ValueError):
@@ -28,9 +30,9 @@ class Shape(Protocol):
     ----------------
     kind : str
         The name of the shape in a problem file (``[object] shape = "..."``).
-    keys : dict[str, str]
-        The problem-file keys of its parameters and their schema kinds (``"float"``, ``"vec2"``,
-        ``"vertices"``); :meth:`from_keys` receives them as keyword arguments, in SI units.
+    keys : dict[str, bat_opt.schema.Key]
+        The problem-file keys of its parameters (in ``[object]``), each declared with
+        :func:`size_key`; :meth:`from_keys` receives them as keyword arguments, in SI units.
     sampling : str
         The ``[planner]`` setting that sets the density of its contact samples: ``"samples"``
         (smooth boundaries) or ``"vertex_normals"`` (normals per vertex).
@@ -42,7 +44,7 @@ class Shape(Protocol):
     """
 
     kind: ClassVar[str]
-    keys: ClassVar[dict[str, str]]
+    keys: ClassVar[dict[str, Key]]
     sampling: ClassVar[str]
     extrusion: ClassVar[str]
     orientation_observable: ClassVar[bool]
@@ -103,6 +105,14 @@ class Shape(Protocol):
     def nlp_contact(s, p1, p2):
         """Body-frame contact point and inward unit normal (gx, gy, nbx, nby) at the NLP's
         contact variable ``s`` with parameters (p1, p2); numpy or CasADi."""
+
+
+def size_key(kind: str, help: str, example) -> Key:
+    """A shape parameter's key: a length, or lengths (``kind`` "float", "vec2" or "vertices")
+    [m], every number at most MAX_SIZE in magnitude (the shape's :meth:`Shape.from_keys` checks
+    the rest: positive, convex...); ``example`` is the value the problem-file reference shows."""
+    return Key(kind, help, unit="m", limit=MAX_SIZE, magnitude=True, why="(a larger object is not batted)",
+               example=example)
 
 
 #: kind -> shape class, in registration order

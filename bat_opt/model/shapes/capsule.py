@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bat_opt.model.backend import ops, rotate
-from bat_opt.model.shapes.base import ShapeError, register
+from bat_opt.model.shapes.base import ShapeError, register, size_key
 
 #: the two caps' ranges of the contact parameter s (body angle of the inward normal) [rad]
 CAP_S = ((-0.5 * math.pi, 0.5 * math.pi), (0.5 * math.pi, 1.5 * math.pi))
@@ -38,7 +38,8 @@ class Capsule:
     radius: float
 
     kind = "capsule"
-    keys = {"half_length": "float", "radius": "float"}
+    keys = {"half_length": size_key("float", "half the straight part, along body x", 0.05),
+            "radius": size_key("float", "the ends' radius", 0.02)}
     sampling = "samples"
     extrusion = "plate"
     orientation_observable = True

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from bat_opt.model.backend import ops, rotate
-from bat_opt.model.shapes.base import ShapeError, register
+from bat_opt.model.shapes.base import ShapeError, register, size_key
 
 
 @register
@@ -24,7 +24,7 @@ class Ellipse:
     b: float
 
     kind = "ellipse"
-    keys = {"semi_axes": "vec2"}
+    keys = {"semi_axes": size_key("vec2", "the semi-axes along body x, body y", [0.075, 0.05])}
     sampling = "samples"
     extrusion = "plate"
     orientation_observable = True
@@ -123,7 +123,7 @@ class Circle(Ellipse):
     seen."""
 
     kind = "circle"
-    keys = {"radius": "float"}
+    keys = {"radius": size_key("float", "the radius", 0.02)}
     extrusion = "sphere"
     orientation_observable = False
 

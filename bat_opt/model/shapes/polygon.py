@@ -13,7 +13,7 @@ import numpy as np
 
 from bat_opt.model.backend import ops, rotate
 from bat_opt.model.constants import CONVEXITY_TOL
-from bat_opt.model.shapes.base import ShapeError, register
+from bat_opt.model.shapes.base import ShapeError, register, size_key
 
 
 #: vertices of a polygon, at most (with up to 1000 normals each, a hit time's contacts stay
@@ -52,7 +52,8 @@ class Polygon:
     vertices: tuple[tuple[float, float], ...]
 
     kind = "polygon"
-    keys = {"vertices": "vertices"}
+    keys = {"vertices": size_key("vertices", "convex, counter-clockwise, about the centre of mass, which must lie "
+                                          "inside", [[0.05, 0.0], [0.0, 0.05], [-0.05, 0.0], [0.0, -0.05]])}
     sampling = "vertex_normals"
     extrusion = "plate"
     orientation_observable = True
