@@ -238,10 +238,13 @@ class Wam:
     ranges: tuple = ((-2.6, 2.6), (-2.0, 2.0), (-2.8, 2.8), (-0.9, 3.1))
 
 
-#: the arm truths of the realistic simulation ([sim] arm): "ideal" is the commanded hit state plus
-#: the actuation noise of Sec. V (bat_opt.sim.world.ActuationNoise); an arm simulated in a physics
-#: engine registers its name here and in bat_opt.sim.truth.ARM_TRUTHS
-SIM_ARMS = ("ideal", "mujoco")
+#: the arm truths a problem's ``[sim] arm`` may name, with what each is: the names a user can
+#: write (the problem layer cannot import the simulation); each one's implementation is
+#: registered under the same name in bat_opt.sim.truth.ARM_TRUTHS (tests/test_strategies.py
+#: checks that every name here has one)
+SIM_ARMS: Registry = Registry("arm truth")
+SIM_ARMS.register("ideal", "the commanded hit state plus the actuation noise of Sec. V (bat_opt.sim.world.ActuationNoise)")
+SIM_ARMS.register("mujoco", "the WAM's joint controller in MuJoCo tracking the command stream (bat_opt.sim.mujoco_arm)")
 
 
 @dataclass(frozen=True)

@@ -452,7 +452,7 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
     theta, theta_dot = out.commanded
     ts = np.linspace(seg.start, out.t_hit, 40)
     out.swing = np.column_stack([ts, seg.sample(ts)[0]])
-    execute, arm_source = truths.ARM_TRUTHS[S.truth.spec.arm if S.truth is not None else "ideal"]
+    execute, arm_source = truths.ARM_TRUTHS.lookup(S.truth.spec.arm if S.truth is not None else "ideal")
     arm = execute(truths.ArmCall(problem, seg, out.t_hit, out.commanded, truth, rng, S))
     out.executed = (arm.theta, arm.theta_dot)
     state = np.array([float(v) for v in truth.at(out.t_hit)])

@@ -37,7 +37,8 @@ import numpy as np
 
 from bat_opt.errors import InvalidArgument
 from bat_opt.model.drag import Drag, magnus_k
-from bat_opt.problem import SIM_ARMS, Problem, Sim
+from bat_opt.problem import Problem, Sim
+from bat_opt.registry import Registry
 from bat_opt.sim import TRUTHS
 
 #: the independent random streams of the realistic truth (a key each, appended to the seed)
@@ -290,13 +291,10 @@ def mujoco_arm(call: ArmCall) -> ArmResult:
     return ArmResult(float(tr.t[j]), tuple(map(float, tr.theta[j])), tuple(map(float, tr.theta_dot[j])))
 
 
-#: the arm truths by the [sim] arm name: (execute, the miss source its errors are called).
-#: An arm in a physics engine adds its entry here (and its name to bat_opt.problem.SIM_ARMS):
-#: ``execute(ArmCall) -> ArmResult`` tracks call.segment and returns the bat state when the
-#: bat first touches call.flight's object (t = that time; theta, theta_dot there).
-ARM_TRUTHS: dict[str, tuple[Callable[[ArmCall], ArmResult], str]] = {
-    "ideal": (ideal_arm, "actuation"),
-    "mujoco": (mujoco_arm, "tracking"),
-}
-
-assert set(ARM_TRUTHS) == set(SIM_ARMS), "bat_opt.problem.SIM_ARMS and ARM_TRUTHS must name the same arms"
+#: the arm truths by the [sim] arm name (bat_opt.problem.SIM_ARMS declares the names): (execute,
+#: the miss source its errors are called). An arm in a physics engine registers here and declares
+#: its name there: ``execute(ArmCall) -> ArmResult`` tracks call.segment and returns the bat state
+#: when the bat first touches call.flight's object (t = that time; theta, theta_dot there).
+ARM_TRUTHS: Registry = Registry("arm truth", "not implemented in bat_opt.sim.truth (implemented: {known})")
+ARM_TRUTHS.register("ideal", (ideal_arm, "actuation"))
+ARM_TRUTHS.register("mujoco", (mujoco_arm, "tracking"))
