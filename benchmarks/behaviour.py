@@ -28,7 +28,7 @@ TIMING = re.compile(r"(solve_time|time_fixed|_ms$|time_ratio|wall|elapsed|planni
 
 def _runs() -> dict[str, list[str]]:
     runs = {
-        "compare": ["compare", *EXAMPLES, "--random", "150", "--seed", "5",
+        "compare": ["compare", *EXAMPLES, "--random", "150", "--random-version", "1", "--seed", "5",
                     "--planners", "discretised,nlp,discretised-min-energy", "--json"],
     }
     for problem in [None, *EXAMPLES]:

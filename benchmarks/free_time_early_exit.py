@@ -62,7 +62,7 @@ def main():
     real = free_time._relaxed_feasible
     rows = []
     for seed in SEEDS:
-        for k, P in enumerate(random_problems(N, seed)):
+        for k, P in enumerate(random_problems(N, seed, version=1)):
             free_time._relaxed_feasible = lambda *a: True          # the early exit off
             full, t_full = cpu(lambda: solve(P, "nlp-free-time"))
             free_time._relaxed_feasible = real

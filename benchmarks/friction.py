@@ -45,7 +45,7 @@ PLANNERS = ("discretised", "nlp", "nlp-free-time")
 def problems(mu):
     names = EXAMPLES[:2] if QUICK else EXAMPLES
     base = [load_problem(ROOT / "examples" / f"{n}.toml") for n in names]
-    base += random_problems(5 if QUICK else 300, 11)
+    base += random_problems(5 if QUICK else 300, 11, version=1)
     return [P.with_task(friction=mu) for P in base]
 
 

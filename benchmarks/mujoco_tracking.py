@@ -58,7 +58,7 @@ SOURCES = {
 def main():
     # the default problem is examples/fig5_6_ellipse.toml
     problems = [default_problem()] if QUICK else [load_problem(p) for p in sorted(EX.glob("*.toml"))]
-    problems += random_problems(N, seed=0)
+    problems += random_problems(N, seed=0, version=1)
     planner = get_planner("discretised")
     every = {**TRUTHS, **SOURCES}
     rows, cpu, sim_s, skipped = [], {k: 0.0 for k in every}, {k: 0.0 for k in every}, 0

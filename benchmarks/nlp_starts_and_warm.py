@@ -44,7 +44,7 @@ def stats(ms):
 
 
 cases = []
-for P in random_problems(N, seed=5):
+for P in random_problems(N, seed=5, version=1):
     d = discretised.plan(P)
     if d.ok:
         get_planner("nlp").prepare(P)

@@ -79,7 +79,7 @@ def main():
     n = 3 if QUICK else int(sys.argv[1]) if len(sys.argv) > 1 else 50
     d = get_planner("discretised")
     problems = []
-    for P in random_problems(8 * n + 50, seed=0):
+    for P in random_problems(8 * n + 50, seed=0, version=1):
         plan = d.solve(P)
         if plan.ok:
             problems.append((P, plan.t_hit))

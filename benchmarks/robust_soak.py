@@ -28,7 +28,7 @@ def main():
     n = 3 if quick else int(sys.argv[1]) if len(sys.argv) > 1 else 400
     seed = int(sys.argv[2]) if len(sys.argv) > 2 else 11
     stats = {p: dict(min_energy=0, robust=0, lost=0, crashes=0, nan=0, unverified=0, worse=0, most=0.0) for p in PLANNERS}
-    for P in random_problems(n, seed=seed):
+    for P in random_problems(n, seed=seed, version=1):
         w = P.uncertainty.weight
         for name in PLANNERS:
             s, pl = stats[name], get_planner(name)

@@ -65,7 +65,7 @@ def main() -> int:
     ap.add_argument("--jobs", type=int, default=2, help="worker processes (a local Dask cluster; 1: in-process)")
     args = ap.parse_args()
     t0 = time.perf_counter()
-    problems = random_problems(args.problems, args.seed)
+    problems = random_problems(args.problems, args.seed, version=1)
     tasks = [(args.seed, k, P) for k, P in enumerate(problems)]
     results = dict(run_tasks(_one, tasks, workers=args.jobs, desc="soak"))
     names = planner_names()

@@ -129,7 +129,7 @@ def noise_blocks(label):
 
 
 def main():
-    problems = random_problems(PROBLEMS, SEED)
+    problems = random_problems(PROBLEMS, SEED, version=1)
     disc, nlp, ft = get_planner("discretised"), get_planner("nlp"), get_planner("nlp-free-time")
     compile_s = time.perf_counter()
     for P in problems:   # every solver of every structure built (and compiled) before anything is timed

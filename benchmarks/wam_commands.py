@@ -37,7 +37,7 @@ EX = Path(__file__).resolve().parents[1] / "examples"
 base = [default_problem()] + [load_problem(EX / f"{n}.toml") for n in ("fig7_polygon", "fig8a_pingpong", "fig8b_hexagon")]
 if QUICK:
     base = base[:1]
-problems = base + random_problems(N, seed=0)
+problems = base + random_problems(N, seed=0, version=1)
 for P in problems:
     get_planner("nlp").prepare(P)
 print(f"{len(problems)} problems: the default (Figs. 5-6), Figs. 7, 8a, 8b and {N} random throws (seed 0).\n"

@@ -22,11 +22,18 @@ NAME = "compare"
 HELP = "run planners side by side on problems and random throws"
 
 
+from bat_opt.analysis.random_problems import LATEST, VERSIONS
+
+
 def add_arguments(p) -> None:
     """The options of ``bat-opt compare``."""
     p.add_argument("problems", nargs="*", metavar="PROBLEM.toml", help="problem files (none: only --random)")
     p.add_argument("--random", type=bounded_int("--random", 0, MAX_RANDOM), default=0, metavar="N",
                    help=f"add N seeded random throws through reach (N <= {MAX_RANDOM})")
+    p.add_argument("--random-version", type=int, choices=sorted(VERSIONS), default=LATEST, metavar="V",
+                   help=f"the random generator's version: {LATEST} draws every built-in shape, 1 the ellipse, circle "
+                        f"and hexagon only (the draws of the measurements up to 2026-12-15); a seed and a version "
+                        f"name the same throws for good")
     seed_arg(p)
     p.add_argument("--planners", default="discretised,nlp", metavar="LIST",
                    help="comma-separated: " + ", ".join(planner_names()))
@@ -52,13 +59,16 @@ def run(args) -> int:
     if args.seed and not args.random:   # (0 is also the default: a given --seed 0 cannot be told apart)
         raise UsageError(f"--seed {args.seed}: applies to --random only (it draws the random throws; the problem "
                          f"files are not random)")
+    if args.random_version != LATEST and not args.random:
+        raise UsageError(f"--random-version {args.random_version}: applies to --random only (it chooses the generator "
+                         f"of the random throws)")
     if args.json and args.csv:
         raise UsageError("--json and --csv: choose one")
     check_workers(args)
     csv_path = check_output_path("--csv", args.csv)
     check_plot_path(args.plot)
     check_distinct_outputs(("--csv", args.csv), ("--plot", args.plot), inputs=args.problems)
-    problems = [load_problem(p) for p in args.problems] + random_problems(args.random, args.seed)
+    problems = [load_problem(p) for p in args.problems] + random_problems(args.random, args.seed, version=args.random_version)
     if not problems:
         raise UsageError("no problems: give PROBLEM.toml files or --random N")
     problems = _with_flags(args, problems, planners)

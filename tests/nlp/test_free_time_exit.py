@@ -15,7 +15,7 @@ from bat_opt.analysis.random_problems import random_problems
 from bat_opt.candidates import evaluate, scan_times, time_chunks
 from formulations import _solve, free_time
 
-PROBLEMS = random_problems(698, 11)
+PROBLEMS = random_problems(698, 11, version=1)   # the draws the indices name
 
 
 def _scan_feasible(P, factor=1.0):

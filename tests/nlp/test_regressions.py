@@ -12,7 +12,7 @@ from bat_opt import solve
 from bat_opt.analysis.random_problems import random_problems
 from bat_opt.analysis.compare import ENERGY_TIE
 
-PROBLEMS = {k: P for k, P in enumerate(random_problems(2726, 77))}
+PROBLEMS = {k: P for k, P in enumerate(random_problems(2726, 77, version=1))}
 
 
 @pytest.mark.parametrize("k", [477, 1381, 2393, 2306])
