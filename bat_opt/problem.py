@@ -238,42 +238,6 @@ class Wam:
     ranges: tuple = ((-2.6, 2.6), (-2.0, 2.0), (-2.8, 2.8), (-0.9, 3.1))
 
 
-#: the arm truths a problem's ``[sim] arm`` may name, with what each is: the names a user can
-#: write (the problem layer cannot import the simulation); each one's implementation is
-#: registered under the same name in bat_opt.sim.truth.ARM_TRUTHS (tests/test_strategies.py
-#: checks that every name here has one)
-SIM_ARMS: Registry = Registry("arm truth")
-SIM_ARMS.register("ideal", "the commanded hit state plus the actuation noise of Sec. V (bat_opt.sim.world.ActuationNoise)")
-SIM_ARMS.register("mujoco", "the WAM's joint controller in MuJoCo tracking the command stream (bat_opt.sim.mujoco_arm)")
-
-
-@dataclass(frozen=True)
-class Sim:
-    """The error sources of ``bat-opt simulate --truth realistic`` (docs/truth.md): the truth the
-    planner and the filter do not know. Each field is its source's size; 0 switches it off. The
-    defaults are the realistic truth; ``--truth ideal`` (today's truth) ignores the table.
-    """
-
-    arm: str = key("mujoco", kind="str", choices=SIM_ARMS,
-                   help='the arm\'s truth: "mujoco" (the WAM\'s controller in MuJoCo) | "ideal" (the commanded '
-                        'hit plus Sec. V\'s noise)')
-    drag_spread: float = key(0.2, kind="float", lo=0.0, limit=MAX_DRAG_SPREAD,
-                             help="per-throw C_d (1 + u), u uniform in [-drag_spread, drag_spread]")
-    magnus: float = key(1.0, kind="float", lo=0.0, limit=MAX_LIFT_SLOPE,
-                        help="a ball's Magnus lift C_L = magnus * r |omega| / |v|")
-    camera_latency: float = key(1.0, kind="float", unit="frames", lo=0.0, limit=MAX_CAMERA_LATENCY,
-                                help="a frame shows the object this many frames before its time stamp")
-    calibration_offset: float = key(0.002, kind="float", unit="m", lo=0.0, limit=MAX_CALIBRATION_OFFSET,
-                                    help="per-run calibration offset of the camera, one sigma per axis")
-    calibration_rotation: float = key(0.002, kind="float", unit="rad", lo=0.0, limit=MAX_CALIBRATION_ROTATION,
-                                      help="per-run calibration rotation of the camera about J1, one sigma")
-    frame_jitter: float = key(0.0002, kind="float", unit="s", lo=0.0, limit=MAX_FRAME_JITTER,
-                              help="exposure time off the time stamp, one sigma")
-    drop: float = key(0.02, kind="float", lo=0.0, hi=1.0, hi_open=True, help="probability that a camera frame is dropped")
-    mu: float = key(0.0, kind="float", lo=0.0, limit=MAX_FRICTION,
-                    help="Coulomb coefficient of the truth's impact (the planner assumes task.friction)")
-
-
 @dataclass(frozen=True)
 class Problem:
     """A batting problem: the object and its incoming flight, the task, the arm and the models.
@@ -294,8 +258,6 @@ class Problem:
     #: the "table.key" names the problem file set explicitly (the rest are defaults), so that a
     #: command that picks a setting for the user knows not to override one the user chose
     given: frozenset = field(default=frozenset(), compare=False, repr=False)
-    #: the realistic simulation's error sources ([sim]; bat-opt simulate --truth realistic)
-    sim: Sim = field(default_factory=Sim)
     #: what the robust selection is robust to (not read from the problem file: the closed loop
     #: sets it every frame with :meth:`with_uncertainty`; the defaults are documented on
     #: :class:`Uncertainty`)
@@ -406,7 +368,6 @@ TABLES = {
     "model": Table(keys_of(Model), "which model of the paper each part uses (docs/model.md, secs. 4-6)"),
     "planner": Table(keys_of(PlannerSettings), "how the discretised planner samples and scans (Algorithm 1)"),
     "wam": Table(keys_of(Wam), "the planar joints on the WAM: joint 2 = sign theta1 + offset, joint 4 likewise"),
-    "sim": Table(keys_of(Sim), "the error sources of `simulate --truth realistic` (docs/truth.md); 0 turns one off"),
 }
 _TABLES = {name: t.keys for name, t in TABLES.items()}
 _REQUIRED_TABLES = tuple(name for name, t in TABLES.items() if t.required)
@@ -427,17 +388,20 @@ def _key_help(table: str, name: str, k: Key) -> str:
     return f"{text} [{k.unit}]" if k.unit else text
 
 
-def reference_toml() -> str:
+def reference_toml(tables: dict | None = None, data: dict | None = None) -> str:
     """The problem-file reference: every key of every table, with the built-in default problem's
     value (a key without one commented out, with an example value) and its help. Its uncommented
-    lines are the built-in default problem; docs/problem-files.md shows it (tests/test_readme.py)."""
-    data = problem_data(None)
+    lines are the built-in default problem; docs/problem-files.md shows it (tests/test_readme.py).
+    ``tables`` and ``data`` (the values to show, else the defaults) write another file's (a
+    world's)."""
+    tables = TABLES if tables is None else tables
+    data = problem_data(None) if data is None else data
 
     def line(text: str, comment: str) -> str:
         return f"{text:<{_COMMENT_COLUMN - 1}} # {comment}" if comment else text
 
     out = []
-    for table, t in TABLES.items():
+    for table, t in tables.items():
         if out:
             out.append("")
         out.append(line(f"[{table}]", t.help))
@@ -461,13 +425,14 @@ def reference_toml() -> str:
     return "\n".join(out) + "\n"
 
 
-def reference_markdown() -> str:
+def reference_markdown(tables: dict | None = None) -> str:
     """The key reference: per table, each key's kind, what is allowed (the physical bounds and the
-    limits beyond which a number is not a batting problem), its default and its command-line flag."""
+    limits beyond which a number is not a batting problem), its default and its command-line flag;
+    of the problem's tables, or of ``tables``."""
     kinds = {"float": "number", "int": "integer", "bool": "true/false", "str": "string", "vec2": "[x, y]",
              "range": "[low, high]", "vertices": "[[x, y], ...]"}
     out = []
-    for table, t in TABLES.items():
+    for table, t in (TABLES if tables is None else tables).items():
         out += [f"### `[{table}]`", "", t.help[0].upper() + t.help[1:] + ("; required." if t.required else "."), "",
                 "| key | kind | allowed | default | flag | meaning |", "|---|---|---|---|---|---|"]
         for name, k in t.keys.items():
@@ -521,9 +486,11 @@ def _coerce(key, kind, v):
     raise AssertionError(kind)
 
 
-def _values(data, table: str, schema: dict) -> dict:
-    """The validated values of one table: unknown keys, missing required keys, kinds and checks
-    are errors that name the key, the value and what is allowed."""
+def read_table(data, table: str, schema: dict) -> dict:
+    """The validated values of one table ``data`` named ``table`` whose keys are ``schema``
+    ({name: bat_opt.schema.Key}): unknown keys, missing required keys, kinds and bounds are
+    ProblemErrors that name the key, the value and what is allowed (the world file's reader uses
+    it too)."""
     if not isinstance(data, dict):
         raise ProblemError(f"{table} = {toml_value(data)}: must be a table")
     unknown = sorted(set(data) - set(schema))
@@ -545,7 +512,7 @@ def _values(data, table: str, schema: dict) -> dict:
 
 def _build(cls, data: dict, table: str):
     """The dataclass ``cls`` of table ``table`` from its validated values."""
-    return cls(**_values(data, table, _TABLES[table]))
+    return cls(**read_table(data, table, _TABLES[table]))
 
 
 def _check_task(task: Task) -> Task:
@@ -557,7 +524,7 @@ def _check_task(task: Task) -> Task:
 
 def _object(data) -> ObjectSpec:
     """[object]: the shape named by ``shape``, built from its own keys (the registry's)."""
-    values = _values(data, "object", _TABLES["object"])
+    values = read_table(data, "object", _TABLES["object"])
     cls = SHAPES[values["shape"]]
     takes = ", ".join(f"object.{k}" for k in cls.keys)
     for name in cls.keys:
@@ -624,6 +591,10 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     """Validate a parsed problem (the TOML's tables) into a :class:`Problem`."""
     if not isinstance(data, dict):
         raise ProblemError("problem: must be a table of tables")
+    if "sim" in data:
+        raise ProblemError("[sim]: the world's error sources are not part of a problem: move the table into a world "
+                           "file (WORLD.toml, with a [controller] table if the arm's is to differ) and run simulate "
+                           "--truth WORLD.toml (docs/truth.md, \"The world file\")")
     unknown = sorted(set(data) - set(_TABLES))
     if unknown:
         raise ProblemError(f"{unknown[0]}: unknown table; allowed tables are {', '.join(_TABLES)}")
@@ -638,9 +609,8 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     flight = replace(throw, g=model.gravity)
     planner = _build(PlannerSettings, data.get("planner", {}), "planner")
     wam = _build(Wam, data.get("wam", {}), "wam")
-    sim = _build(Sim, data.get("sim", {}), "sim")
     given = frozenset(f"{t}.{k}" for t, table in data.items() if isinstance(table, dict) for k in table)
-    problem = Problem(obj, flight, task, arm, model, planner, name, wam, given, sim)
+    problem = Problem(obj, flight, task, arm, model, planner, name, wam, given)
     t1, t2 = task.initial_pose
     lo, hi = arm.theta1_range
     if not lo <= t1 <= hi:

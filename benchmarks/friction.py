@@ -128,7 +128,7 @@ def closed_loop(throws, workers, figure, seed=0):
     only thing the planner can get wrong is mu), plan-once, for the ball and the hexagon."""
     from dataclasses import replace
 
-    from bat_opt.problem import Sim
+    from bat_opt.sim.worlds import Sim
     from bat_opt.sim.closed_loop import LoopSettings, simulate
     from bat_opt.sim.truth import realistic
 

@@ -48,12 +48,13 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from bat_opt.problem import Sim, load_problem  # noqa: E402
+from bat_opt.problem import load_problem  # noqa: E402
 from bat_opt.sim import MODES  # noqa: E402
 from bat_opt.sim import world  # noqa: E402
 from bat_opt.sim.closed_loop import (LoopSettings, miss_source, planned_text, run_throw, simulate_settings,  # noqa: E402
                                      success_text, summarize, wilson)
-from bat_opt.sim.truth import TRUTHS, with_truth  # noqa: E402
+from bat_opt.sim.truth import with_truth  # noqa: E402
+from bat_opt.sim.worlds import TRUTHS, Sim, World, world_for  # noqa: E402
 
 QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
 OBJECTS = {"ball": "fig8a_pingpong.toml", "hexagon": "fig8b_hexagon.toml"}
@@ -94,9 +95,10 @@ class Runs:
             P = P.with_settings(selection=selection, policy=policy)
             if arm_std is not None:
                 P = P.with_uncertainty(None, np.diag(np.square(arm_std)).tolist())
+            world = world_for(truth)
             if sim:
-                P = replace(P, sim=replace(P.sim, **sim))
-            settings = [with_truth(LoopSettings(mode=m), P, self.seed, truth) for m, _ in todo]
+                world = replace(world, sim=replace(world.sim, **sim))
+            settings = [with_truth(LoopSettings(mode=m), world, self.seed) for m, _ in todo]
             t0 = time.perf_counter()
             outs, _ = simulate_settings(P, n, self.seed, settings, workers=self.workers, progress=False)
             wall = time.perf_counter() - t0
@@ -241,7 +243,7 @@ def timing(objects, throws: int, seed: int) -> None:
     for obj in objects:
         P0 = load_problem(ROOT / "examples" / OBJECTS[obj]).with_task(hit_time=None)
         probs = [P0.with_settings(selection=sel, policy=pol) for _, sel, pol, _ in CHOICES]
-        sets = [with_truth(LoopSettings(mode="replan"), P, seed, "realistic") for P in probs]
+        sets = [with_truth(LoopSettings(mode="replan"), World(), seed) for P in probs]
         hand = world.random_hand_throws(np.random.default_rng(seed), throws, around=P0)
         frames = [[] for _ in CHOICES]
         for P, S in zip(probs, sets) if not QUICK else ():   # warm-up: CasADi's miss Jacobian and the

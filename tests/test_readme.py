@@ -34,8 +34,9 @@ def test_the_reference_lists_every_key_of_the_schema():
 
 
 def test_the_page_is_what_the_schema_writes():
-    """The reference block and the key tables of docs/problem-files.md are what
-    tools/write_reference.py writes from the key declarations now. Bug caught: a key whose bound,
+    """The reference blocks and the key tables of docs/problem-files.md (the problem file) and
+    docs/truth.md (the world file) are what tools/write_reference.py writes from the key
+    declarations now. Bug caught: a key whose bound,
     default, unit, help or flag changed in the code while the page still shows the old one (the
     reference is generated, so it can only drift by not being regenerated)."""
     import importlib.util
@@ -43,10 +44,12 @@ def test_the_page_is_what_the_schema_writes():
     spec = importlib.util.spec_from_file_location("write_reference", ROOT / "tools" / "write_reference.py")
     tool = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(tool)
-    for name, body in tool.generated().items():
-        m = tool.region(name).search(REFERENCE)
-        assert m, f"docs/problem-files.md has no generated region {name}"
-        assert m.group(1) == body, f"docs/problem-files.md's {name} is stale: run python tools/write_reference.py"
+    for page, path in tool.PAGES.items():
+        text = path.read_text()
+        for name, body in tool.generated(page).items():
+            m = tool.region(name).search(text)
+            assert m, f"{path.name} has no generated region {name}"
+            assert m.group(1) == body, f"{path.name}'s {name} is stale: run python tools/write_reference.py"
 
 
 def test_the_uncommented_reference_is_the_default_problem():

@@ -15,8 +15,9 @@ import pytest
 
 from bat_opt.model.arm import Arm
 from bat_opt.model.flight import FreeFlight
-from bat_opt.problem import (TABLES, Model, PlannerSettings, ProblemError, Sim, Task, Wam, _values,
-                             default_problem, problem_from_dict)
+from bat_opt.problem import (TABLES, Model, PlannerSettings, ProblemError, Task, Wam, default_problem,
+                             problem_from_dict, read_table)
+from bat_opt.sim.worlds import WORLD_TABLES, Controller, Sim
 from bat_opt.schema import Key, keys_of
 
 from conftest import ROOT
@@ -32,7 +33,7 @@ def _check(table: str, key: str, value):
     if table == "object" and key in ("radius",):
         data = {"shape": "circle", "radius": value, "mass": 0.0027, "inertia": 7.2e-7}
     try:
-        _values(data, table, TABLES[table].keys)
+        read_table(data, table, {**TABLES, **WORLD_TABLES}[table].keys)
     except ProblemError as e:
         return str(e)
     return None
@@ -67,6 +68,9 @@ BOUNDS = [
     ("sim", "drop", [0.0, 0.999], [1.0, -0.01], "must be in [0, 1)"),
     ("sim", "drag_spread", [0.0, 0.9], [0.91], "must be at most 0.9"),
     ("sim", "camera_latency", [0.0, 10.0], [10.5], "must be at most 10 frames"),
+    ("controller", "latency_cycles", [0, 50], [-1, 51], "must be an integer in [0, 50]"),
+    ("controller", "armature", [[0.0, 0.0], [0.19, 0.035]], [[-1e-6, 0.0]], "must have both components in [0, "),
+    ("controller", "pd_limit", [[20.0, 15.0]], [[0.0, 15.0]], "must have both components in (0, 100000] N m"),
 ]
 
 
@@ -88,7 +92,7 @@ def test_each_key_accepts_its_bounds_and_refuses_past_them_with_a_message_naming
 def test_every_numeric_key_has_a_bound_and_every_key_a_help():
     """Bugs caught: a key added without bounds (a float that can overflow the model reaches the
     planner unchecked), or without the help the reference and --help show."""
-    for table, t in TABLES.items():
+    for table, t in {**TABLES, **WORLD_TABLES}.items():
         for name, k in t.keys.items():
             assert k.help.strip(), f"{table}.{name}"
             if k.kind in ("float", "int", "vec2", "range", "vertices"):
@@ -98,16 +102,18 @@ def test_every_numeric_key_has_a_bound_and_every_key_a_help():
 
 
 @pytest.mark.parametrize("cls, table", [(Task, "task"), (Model, "model"), (PlannerSettings, "planner"),
-                                        (Wam, "wam"), (Sim, "sim"), (Arm, "arm"), (FreeFlight, "throw")])
+                                        (Wam, "wam"), (Sim, "sim"), (Controller, "controller"), (Arm, "arm"),
+                                        (FreeFlight, "throw")])
 def test_a_tables_keys_are_its_dataclass_fields_with_the_same_defaults(cls, table):
     """The declaration is the field: a table's keys are exactly its dataclass's declared fields,
     in order, and each Key's default is the field's (what an omitted key gets). Bug caught: a
     schema kept beside the dataclass that drifts from it (a new field that no file can set, a
     default documented as 0.8 while the dataclass gives 0.9)."""
+    tables = {**TABLES, **WORLD_TABLES}
     declared = {f.name: f for f in dataclasses.fields(cls) if "key" in f.metadata}
-    assert list(TABLES[table].keys) == list(declared) == list(keys_of(cls))
+    assert list(tables[table].keys) == list(declared) == list(keys_of(cls))
     for name, f in declared.items():
-        k = TABLES[table].keys[name]
+        k = tables[table].keys[name]
         if f.default is dataclasses.MISSING:
             assert k.required
         else:
@@ -118,7 +124,7 @@ def test_the_default_problem_gets_the_dataclass_defaults_for_the_keys_it_omits()
     """Bug caught: a reader that fills an omitted key from somewhere other than its declaration."""
     P = default_problem()
     assert P.task.friction == 0.0 and P.task.hit_time is None and P.planner.samples == 400
-    assert P.arm == Arm() and P.wam == Wam() and P.sim == Sim()
+    assert P.arm == Arm() and P.wam == Wam()
     assert P.model.gravity == 9.8   # the default file sets it (Figs. 5-6); the library's default is 9.81
     assert Model().gravity == pytest.approx(9.81)
 
@@ -139,7 +145,7 @@ def test_a_polygon_vertex_beyond_the_size_limit_is_refused_however_nested():
     """Bug caught: a magnitude check that looks at the list, not the numbers in it."""
     data = {"shape": "polygon", "vertices": [[0.05, 0.0], [0.0, 0.05], [-10.5, 0.0]], "mass": 0.01, "inertia": 1e-5}
     with pytest.raises(ProblemError, match=r"object.vertices = .*must be at most 10 m in magnitude"):
-        _values(data, "object", TABLES["object"].keys)
+        read_table(data, "object", TABLES["object"].keys)
 
 
 def test_problem_files_and_flags_share_one_validation():

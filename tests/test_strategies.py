@@ -89,12 +89,12 @@ def test_every_impact_model_and_contact_law_has_an_independent_reference_and_a_c
 
 
 def test_every_arm_truth_a_problem_may_name_has_an_implementation():
-    """[sim] arm's names are declared in the problem layer (bat_opt.problem.SIM_ARMS) and
+    """[sim] arm's names are declared by the world file's schema (bat_opt.sim.worlds.SIM_ARMS) and
     implemented in the simulation (bat_opt.sim.truth.ARM_TRUTHS); each name has one, and a name
     without one is refused by the lookup, naming it. Bug caught: an arm truth declared (so a file
     may name it) whose run would fail deep in the loop, or one implemented but never selectable."""
-    from bat_opt.problem import SIM_ARMS
     from bat_opt.sim.truth import ARM_TRUTHS
+    from bat_opt.sim.worlds import SIM_ARMS
 
     assert list(SIM_ARMS) == list(ARM_TRUTHS) and set(SIM_ARMS) == {"ideal", "mujoco"}
     with pytest.raises(InvalidArgument, match="'gazebo'.*not implemented"):

@@ -24,6 +24,7 @@ from bat_opt.problem import ProblemError, problem_from_dict, toml_value
 from bat_opt.sim.closed_loop import Z95, LoopSettings, summarize, throw_task, wilson  # noqa: F401 (Z95, wilson: re-exported)
 from bat_opt.sim.truth import with_truth
 from bat_opt.sim.world import random_hand_throws
+from bat_opt.sim.worlds import WORLD_TABLES, WorldError, world_from_dict
 
 #: combinations of a sweep, at most
 MAX_COMBINATIONS = 1000
@@ -87,18 +88,41 @@ def parse_param(spec: str) -> Param:
 
 #: keys a sweep cannot set: the closed loop chooses the hit time itself
 NOT_SWEPT = {"task.hit_time": "the closed loop chooses the hit time itself (Algorithm 1)"}
-#: the tables whose keys only the realistic truth reads (the ideal truth has none of its error sources)
-REALISTIC_ONLY = ("sim",)
+#: the tables of the world (bat_opt.sim.worlds): their keys are set in the world, not the problem,
+#: and only a world reads them (the ideal truth has none)
+REALISTIC_ONLY = tuple(WORLD_TABLES)
 
 
 def check_truth(params, truth: str) -> None:
-    """A swept key the truth does not read would give the same row for every value: refused."""
-    if truth != "realistic":
+    """A swept key the truth does not read would give the same row for every value: refused
+    (``truth``: --truth's value, "ideal" having no world)."""
+    if truth == "ideal":
         for p in params:
             if p.table in REALISTIC_ONLY:
                 raise SweepError(f"--param {p.name}: does not apply under --truth {truth}, which has none of the "
-                                 f"[{p.table}] error sources (every value would give the same rows); give --truth "
-                                 f"realistic")
+                                 f"world's [{p.table}] keys (every value would give the same rows); give --truth "
+                                 f"realistic or a world file")
+
+
+def _split(combo: dict) -> tuple[dict, dict]:
+    """A combination's problem keys and world keys."""
+    world = {k: v for k, v in combo.items() if k.split(".", 1)[0] in REALISTIC_ONLY}
+    return {k: v for k, v in combo.items() if k not in world}, world
+
+
+def world_for_combo(source, combo: dict):
+    """The world of a combination: the world tables ``source`` (bat_opt.sim.worlds.world_source:
+    (tables, name), or None for the ideal truth) with the combination's world keys set, validated;
+    an invalid value raises a SweepError that names the parameter."""
+    if source is None:
+        return None
+    data, name = source
+    keys = _split(combo)[1]
+    try:
+        return world_from_dict(with_keys(data, keys), name=name)
+    except WorldError as e:
+        given = ", ".join(f"{k}={toml_value(v)}" for k, v in keys.items())
+        raise SweepError(f"--param {given}: {e}" if given else str(e)) from None
 
 
 def combinations(params) -> list[dict]:
@@ -131,7 +155,7 @@ def with_keys(data: dict, keys: dict) -> dict:
 def problem_for(data: dict, combo: dict, name: str = ""):
     """The problem of the file's tables ``data`` with the combination's keys set
     (:func:`with_keys`), validated; an invalid value raises a SweepError that names the parameter."""
-    tables = with_keys(data, combo)
+    tables = with_keys(data, _split(combo)[0])
     try:
         return problem_from_dict(tables, name=name)
     except ProblemError as e:
@@ -139,31 +163,34 @@ def problem_for(data: dict, combo: dict, name: str = ""):
 
 
 def run(data: dict, params, throws: int, seed: int, settings, scheduler: str = SCHEDULER_LOCAL,
-        workers: int = 1, progress: bool = True, name: str = "", truth: str = "ideal",
+        workers: int = 1, progress: bool = True, name: str = "", world=None,
         drop: float | None = None) -> list[dict]:
     """Simulate ``throws`` throws for every combination, drawn with ``seed`` around each
     combination's own problem (so the same throws wherever the swept keys do not change the
     throw, its object or the arm's reach; a swept ``throw.*`` key moves them); one row per
     combination with its values, the Table II summary and the success rate of planned throws
     with its 95 % interval. All throws of all combinations are tasks on the same scheduler.
-    ``truth`` "realistic": each combination under its own problem's [sim] table
-    (:func:`bat_opt.sim.truth.with_truth`), so ``sim.*`` keys sweep the error sources; ``drop``
-    overrides the camera's drop probability under either truth.
+    ``world``: None (the ideal truth) or the world's tables and name
+    (bat_opt.sim.worlds.world_source): each combination runs in that world with its own ``sim.*``
+    and ``controller.*`` keys set (:func:`world_for_combo`, :func:`bat_opt.sim.truth.with_truth`),
+    so those keys sweep the error sources; ``drop`` overrides the camera's drop probability under
+    either truth.
 
     ``settings`` is a LoopSettings or a sequence of them (the modes: plan-once, replan): with more
     than one, every combination runs under each on the same throws, and each row's ``params``
     also holds its ``mode``."""
     runs = list(settings) if isinstance(settings, (list, tuple)) else [settings]
-    check_truth(params, truth)
+    check_truth(params, "ideal" if world is None else "world")
     combos = combinations(params)
     problems = [problem_for(data, c, name).with_task(hit_time=None) for c in combos]
+    worlds = [world_for_combo(world, c) for c in combos]
     hands = [random_hand_throws(np.random.default_rng(seed), throws, around=P) for P in problems]
 
-    def under(S, P):
-        return S if truth == "ideal" and drop is None else with_truth(S, P, seed, truth, drop)
+    def under(S, W):
+        return S if W is None and drop is None else with_truth(S, W, seed, drop)
 
-    tasks = [(P, h, under(S, P), seed * 1_000_003 + i, i, False)
-             for S in runs for P, hand in zip(problems, hands) for i, h in enumerate(hand)]
+    tasks = [(P, h, under(S, W), seed * 1_000_003 + i, i, False)
+             for S in runs for P, W, hand in zip(problems, worlds, hands) for i, h in enumerate(hand)]
     outcomes = run_tasks(throw_task, tasks, scheduler=scheduler, workers=workers, progress=progress, desc="sweep")
     rows = []
     for r, S in enumerate(runs):

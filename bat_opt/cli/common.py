@@ -443,7 +443,17 @@ def loop_args(p, mode_help: str) -> None:
     p.add_argument("--mode", default="both", choices=(*MODES, "both"), help=mode_help)
     p.add_argument("--noiseless", action="store_true", help="no camera or actuation noise")
     p.add_argument("--drop", type=float, default=None, metavar="P",
-                   help="probability that a camera frame is dropped (default: 0, or [sim] drop with --truth realistic)")
+                   help="probability that a camera frame is dropped (default: 0, or the world's [sim] drop)")
+
+
+def truth_arg(p, extra: str = "") -> None:
+    """--truth ideal | realistic | WORLD.toml, simulate's and sweep's alike."""
+    p.add_argument("--truth", default="ideal", metavar="ideal|realistic|WORLD.toml",
+                   help="the world the throws fly in, which the filter and the planner do not read: ideal (the "
+                        "loop's own models: the camera's noise, the commanded hit plus the actuation noise), "
+                        "realistic (the built-in world: per-throw drag, Magnus lift, camera latency, calibration, "
+                        "jitter, drops, the WAM's controller in MuJoCo), or a world file ([sim] and [controller] "
+                        "tables; docs/truth.md)" + extra)
 
 
 def check_loop_args(args) -> None:

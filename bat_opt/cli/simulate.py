@@ -12,9 +12,8 @@ from bat_opt.cli.common import (EXIT_INFEASIBLE, EXIT_INTERRUPTED, EXIT_OK, MAX_
                                 check_loop_hit_time, check_plot_path, check_policy, interrupted_line, load,
                                 loop_args, loop_settings, overrides_line, overrides_of, planner_arg, planner_options,
                                 planning_args, problem_arg, progress_arg, progress_of, save, save_animation, say,
-                                scheduler_args, seed_arg)
+                                scheduler_args, seed_arg, truth_arg)
 from bat_opt.plan import json_value
-from bat_opt.sim import TRUTHS
 from bat_opt.planners import get_planner
 
 NAME = "simulate"
@@ -31,10 +30,7 @@ def add_arguments(p) -> None:
                    "refused, with the list of those that can)")
     loop_args(p, "plan-once: execute the first plan (the paper); replan: re-plan every frame; both")
     scheduler_args(p)
-    p.add_argument("--truth", default="ideal", choices=TRUTHS,
-                   help="ideal: the truth is the filter's flight model, the camera's noise and the commanded hit "
-                        "plus the actuation noise; realistic: adds the problem's [sim] error sources (per-throw "
-                        "drag, Magnus lift, camera latency, calibration, jitter, drops; docs/truth.md)")
+    truth_arg(p)
     planning_args(p)
     progress_arg(p)
     p.add_argument("--json", action="store_true", help="print one JSON object")
@@ -52,6 +48,9 @@ def run(args) -> int:
     from bat_opt.sim.closed_loop import format_summary, simulate_settings, summarize
 
     check_loop_args(args)
+    from bat_opt.sim.worlds import world_for
+
+    world = world_for(args.truth)   # before any work: a bad world file is one line
     check_plot_path(args.plot)
     animation = _check_animate(args)
     check_distinct_outputs(("--plot", args.plot), ("--animate", args.animate), inputs=[args.problem])
@@ -70,7 +69,7 @@ def run(args) -> int:
         return EXIT_INFEASIBLE
     from bat_opt.sim.truth import with_truth
 
-    settings_of = {S.mode: with_truth(S, problem, args.seed, args.truth, args.drop) for S in loop_settings(args)}
+    settings_of = {S.mode: with_truth(S, world, args.seed, args.drop) for S in loop_settings(args)}
     modes = tuple(settings_of)
     truth = settings_of[modes[0]].truth
     drop = settings_of[modes[0]].camera.drop_probability
@@ -107,7 +106,7 @@ def run(args) -> int:
                   + ", ".join(f"{mode} {len(results[mode])}" for mode in modes)
                   + f" of {args.throws}): the summary counts the throws done")
         if truth is not None:
-            print(truth.describe() + ("" if drop == problem.sim.drop else f" (--drop {drop:g})"))
+            print(truth.describe() + ("" if drop == truth.spec.drop else f" (--drop {drop:g})"))
         print(format_summary(summaries, key))
     if stopped is not None:
         print(interrupted_line(stopped, "throws", (args.plot, args.animate)), file=sys.stderr)

@@ -11,12 +11,11 @@ from bat_opt.cli.common import (EXIT_OK, MAX_THROWS, UsageError, apply_overrides
                                 check_distinct_outputs, check_loop_args, check_loop_hit_time, check_output_path,
                                 check_plot_path, check_policy, given_overrides, loop_args, loop_settings,
                                 overrides_line, overrides_of, planner_arg, planner_options, planning_args,
-                                problem_arg, progress_arg, progress_of, save, say, scheduler_args, seed_arg,
+                                problem_arg, progress_arg, progress_of, save, say, scheduler_args, seed_arg, truth_arg,
                                 write_file)
 from bat_opt.plan import json_value
 from bat_opt.planners import get_planner
 from bat_opt.problem import DEFAULT_NAME, problem_data, problem_from_dict
-from bat_opt.sim import TRUTHS
 
 NAME = "sweep"
 HELP = "a parameter study: the closed loop's success rate over a grid of problem settings"
@@ -33,9 +32,7 @@ def add_arguments(p) -> None:
     seed_arg(p)
     loop_args(p, "closed-loop mode, as simulate's: plan-once, replan, or both (each combination under each mode on "
                  "the same throws; the rows' params then hold the mode)")
-    p.add_argument("--truth", default="ideal", choices=TRUTHS,
-                   help="the simulated truth (bat-opt simulate --truth); realistic: sim.* keys sweep its error sources "
-                        "(refused under ideal, which has none)")
+    truth_arg(p, "; sim.* and controller.* keys sweep the world's (refused under ideal, which has none)")
     planner_arg(p, "planner of each frame: one that can spread its scan over camera frames")
     planning_args(p)
     scheduler_args(p)
@@ -59,6 +56,9 @@ def run(args) -> int:
         params = [sweep.parse_param(s) for s in args.param]
         sweep.combinations(params)
         sweep.check_truth(params, args.truth)
+        from bat_opt.sim.worlds import world_source
+
+        world = world_source(args.truth)   # before any work: an unreadable world file is one line
     except sweep.SweepError as e:
         raise UsageError(str(e)) from None
     data = problem_data(args.problem)
@@ -67,11 +67,12 @@ def run(args) -> int:
     try:
         for combo in sweep.combinations(params):   # every combination validated before any work
             hit_time = sweep.problem_for(data, combo, name).task.hit_time   # (task.hit_time is not swept)
+            sweep.world_for_combo(world, combo)
         check_loop_hit_time(args, hit_time, NAME)
         settings = loop_settings(args)
         modes = [S.mode for S in settings]
         rows = sweep.run(data, params, args.throws, args.seed, settings, scheduler=args.scheduler,
-                         workers=args.workers, name=name, truth=args.truth, drop=args.drop,
+                         workers=args.workers, name=name, world=world, drop=args.drop,
                          progress=progress_of(args))
     except sweep.SweepError as e:
         raise UsageError(str(e)) from None

@@ -9,11 +9,12 @@ import numpy as np
 from matplotlib.figure import Figure
 
 from bat_opt.problem import TABLES
+from bat_opt.sim.worlds import WORLD_TABLES
 
-#: the unit of every numeric problem key ("-": dimensionless), for the sweep's axes: the unit each
-#: key declares (bat_opt.schema.Key); string and boolean keys (a category) have none
-UNITS = {f"{table}.{name}": k.unit or "-" for table, t in TABLES.items() for name, k in t.keys.items()
-         if k.kind not in ("str", "bool")}
+#: the unit of every numeric problem and world key ("-": dimensionless), for the sweep's axes: the
+#: unit each key declares (bat_opt.schema.Key); string and boolean keys (a category) have none
+UNITS = {f"{table}.{name}": k.unit or "-" for tables in (TABLES, WORLD_TABLES) for table, t in tables.items()
+         for name, k in t.keys.items() if k.kind not in ("str", "bool")}
 #: markers and line styles of the series, in turn, so that series with equal values stay apart
 MARKERS = ("o", "s", "^", "D", "v", "P", "X", "<", ">", "*")
 LINESTYLES = ("-", "--", ":", "-.")

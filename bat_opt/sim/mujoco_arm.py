@@ -32,27 +32,13 @@ from bat_opt.errors import InvalidArgument
 from bat_opt.extras import require
 from bat_opt.model.arm import Arm
 from bat_opt.model.constants import GRAVITY
+from bat_opt.sim.worlds import (FEEDFORWARDS, WAM_ARMATURE, WAM_DAMPING, WAM_KD, WAM_KP, WAM_PD_LIMIT,  # noqa: F401
+                                WAM_VELOCITY_FILTER)
 
-mujoco = require("mujoco", "the MuJoCo arm of the realistic truth ([sim] arm = \"mujoco\")")
+mujoco = require("mujoco", "the MuJoCo arm of the realistic truth ([sim] arm = \"mujoco\" in the world)")
 
-#: WAM joints 2 and 4 as the planar theta1, theta2: the drives' reflected rotor inertia [kg m^2].
-#: Barrett's WAM inertial specification: total drive inertia at the output 0.094428 kg m^2 for
-#: each of motors 2 and 3 (ratio 28.25; both drive joint 2 through the differential, joint 3
-#: held) and 0.034628 for motor 4 (ratio 18).
-WAM_ARMATURE = (2 * 0.094428, 0.034628)
-#: Viscous friction of the drives at the joints [N m s/rad]: the motors' 7.549e-5 N m/rpm
-#: (7.209e-4 N m s/rad at the rotor) times the ratio squared, two motors on joint 2.
-WAM_DAMPING = (2 * 7.549e-5 * 60 / (2 * math.pi) * 28.25**2, 7.549e-5 * 60 / (2 * math.pi) * 18.0**2)
-#: libbarrett's joint-position PID gains for a 4-DOF WAM (config/wam4.conf), joints 2 and 4:
-#: kp [N m/rad], kd [N m s/rad]; the integral gains (5 and 0.5) are left out (below 0.1 N m
-#: over a throw).
-WAM_KP = (2500.0, 500.0)
-WAM_KD = (20.0, 2.5)
-#: libbarrett's control_signal_limit of that PID, joints 2 and 4 [N m] (the feed-forward is
-#: added after it).
-WAM_PD_LIMIT = (20.0, 15.0)
-#: libbarrett's joint-velocity low-pass filter, omega_p [rad/s], on the encoders' differences.
-WAM_VELOCITY_FILTER = 180.0
+#: the WAM's plant and controller: the world's defaults (bat_opt.sim.worlds, where each value's
+#: source is given), the Settings' too
 #: Link 1 is given at least this fraction of sigma_1 as its own central inertia (see :func:`mjcf`).
 LINK1_MIN_CENTRAL = 0.1
 #: Bisection steps that refine a stop inside one physics step (2^-40 of 0.5 ms: 5e-16 s).
@@ -62,7 +48,6 @@ SEPARATION_SAMPLES = 48
 #: Golden-section steps of that refinement (0.618^40 of a sample spacing: 1e-9 rad).
 SEPARATION_REFINE = 40
 
-FEEDFORWARDS = ("plant", "planner", "none")
 
 
 @dataclass(frozen=True)

@@ -4,8 +4,9 @@ do not know (docs/truth.md).
 ``--truth ideal`` (the default) is the world of :mod:`bat_opt.sim.world` as it was: the true
 flight is the filter's drag model, the camera's only errors are its Gaussian noise (and dropped
 frames), the arm reaches the commanded hit state plus Sec. V's actuation noise. The realistic
-truth adds, each switched and sized by a field of the problem's ``[sim]`` table
-(:class:`bat_opt.problem.Sim`; 0 turns a source off):
+truth adds, each switched and sized by a field of the world's ``[sim]`` table
+(:class:`bat_opt.sim.worlds.Sim`; 0 turns a source off; a world file sets them, ``--truth
+realistic`` is the built-in world):
 
 * **flight**: a per-throw drag coefficient C_d (1 + u), u uniform in [-drag_spread, drag_spread]
   (the filter keeps the nominal C_d), and the Magnus lift of a spinning ball
@@ -17,7 +18,8 @@ truth adds, each switched and sized by a field of the problem's ``[sim]`` table
   true one rotated about J1 by a drawn angle and shifted by a drawn offset; the measured angle
   turns with it), and dropped frames;
 * **arm** (:data:`ARM_TRUTHS`): "ideal", the commanded hit state plus the actuation noise;
-  "mujoco", the WAM's joint controller in MuJoCo tracking the command stream (:func:`mujoco_arm`).
+  "mujoco", the WAM's joint controller in MuJoCo tracking the command stream (:func:`mujoco_arm`),
+  with the world's ``[controller]`` (:class:`bat_opt.sim.worlds.Controller`).
 
 Random numbers. The camera's noise and drops and the ideal arm's actuation error come from the
 throw's generator exactly as in the ideal truth, so a realistic run with every source at 0 and
@@ -37,9 +39,9 @@ import numpy as np
 
 from bat_opt.errors import InvalidArgument
 from bat_opt.model.drag import Drag, magnus_k
-from bat_opt.problem import Problem, Sim
+from bat_opt.problem import Problem
 from bat_opt.registry import Registry
-from bat_opt.sim import TRUTHS
+from bat_opt.sim.worlds import Controller, Sim, World
 
 #: the independent random streams of the realistic truth (a key each, appended to the seed)
 STREAMS = {"calibration": 1, "drag": 2, "jitter": 3}
@@ -54,19 +56,23 @@ def _stream(seed: int, name: str) -> np.random.Generator:
 
 @dataclass(frozen=True)
 class Realistic:
-    """The realistic truth of one run: the ``[sim]`` table and the run's calibration draw.
+    """The realistic truth of one run: the world (its ``[sim]`` and ``[controller]`` tables) and
+    the run's calibration draw.
 
     Made by :func:`realistic`; carried by :class:`bat_opt.sim.closed_loop.LoopSettings` (its
     ``truth``; None is the ideal truth)."""
 
-    spec: Sim                               #: the [sim] table
+    spec: Sim                               #: the world's [sim] table
     calibration_offset: tuple[float, float]  #: the camera's position offset this run [m]
     calibration_rotation: float             #: the camera's rotation about J1 this run [rad]
     seed: int = 0                           #: the run's seed the calibration was drawn from
+    controller: Controller = Controller()   #: the world's [controller]: the MuJoCo arm's
+    world: str = "realistic"                #: the world's name (its file's stem; realistic: the built-in)
 
     def as_dict(self) -> dict:
-        """JSON-ready: the [sim] table and the calibration drawn."""
-        return {"truth": "realistic", "sim": asdict(self.spec),
+        """JSON-ready: the world's tables and the calibration drawn."""
+        return {"truth": "realistic", "world": self.world, "sim": asdict(self.spec),
+                "controller": asdict(self.controller),
                 "calibration_offset_m": list(self.calibration_offset),
                 "calibration_rotation_rad": self.calibration_rotation}
 
@@ -74,32 +80,37 @@ class Realistic:
         """One line for the text output."""
         s = self.spec
         dx, dy = self.calibration_offset
-        return (f"truth     realistic: arm {s.arm}, drag C_d x (1 +- {s.drag_spread:g}), Magnus lift slope "
+        world = "realistic" if self.world == "realistic" else f"world {self.world}"
+        return (f"truth     {world}: arm {s.arm}, drag C_d x (1 +- {s.drag_spread:g}), Magnus lift slope "
                 f"{s.magnus:g}, camera latency {s.camera_latency:g} frames, jitter {s.frame_jitter * 1e3:g} ms, "
                 f"calibration offset ({dx * 1e3:+.2f}, {dy * 1e3:+.2f}) mm and rotation "
                 f"{self.calibration_rotation * 1e3:+.2f} mrad, drop {s.drop:g}")
 
 
-def realistic(spec: Sim, seed: int) -> Realistic:
-    """The realistic truth of a run with seed ``seed``: ``spec`` and one draw of the camera's
-    calibration error (3 standard normals of the calibration stream, scaled by the spec's
-    sigmas)."""
+def realistic(world: World | Sim, seed: int) -> Realistic:
+    """The realistic truth of a run with seed ``seed`` in ``world`` (a :class:`World`, or its
+    ``[sim]`` table alone with the default controller): one draw of the camera's calibration
+    error (3 standard normals of the calibration stream, scaled by the table's sigmas)."""
+    if isinstance(world, Sim):
+        world = World(world)
+    if not isinstance(world, World):
+        raise InvalidArgument(f"world = {world!r}: must be a bat_opt.sim.worlds.World (or its Sim table)")
+    spec = world.sim
     z = _stream(seed, "calibration").standard_normal(3)
     return Realistic(spec, (float(spec.calibration_offset * z[0]), float(spec.calibration_offset * z[1])),
-                     float(spec.calibration_rotation * z[2]), int(seed))
+                     float(spec.calibration_rotation * z[2]), int(seed), world.controller, world.name)
 
 
-def with_truth(settings, problem: Problem, seed: int, truth: str = "realistic", drop: float | None = None):
-    """``settings`` (a :class:`bat_opt.sim.closed_loop.LoopSettings`) under ``truth``: "ideal"
-    returns them unchanged (but for ``drop``); "realistic" with :func:`realistic` of the
-    problem's [sim] table and ``seed``, and the camera dropping frames with the table's ``drop``.
-    ``drop`` (a probability) overrides the camera's drop probability in either truth."""
-    if truth not in TRUTHS:
-        raise InvalidArgument(f"truth = {truth!r}: must be one of {', '.join(TRUTHS)}")
-    if truth == "realistic":
-        p = problem.sim.drop if drop is None else drop
-        return replace(settings, truth=realistic(problem.sim, seed),
-                       camera=replace(settings.camera, drop_probability=p))
+def with_truth(settings, world: World | None, seed: int, drop: float | None = None):
+    """``settings`` (a :class:`bat_opt.sim.closed_loop.LoopSettings`) in ``world``: None (the
+    ideal truth) returns them unchanged (but for ``drop``); a :class:`World` with
+    :func:`realistic` of it and ``seed``, and the camera dropping frames with its ``[sim] drop``.
+    ``drop`` (a probability) overrides the camera's drop probability in either truth. The problem
+    is not an argument: what the world is, the robot does not read."""
+    if world is not None:
+        T = realistic(world, seed)
+        p = T.spec.drop if drop is None else drop
+        return replace(settings, truth=T, camera=replace(settings.camera, drop_probability=p))
     if drop is not None:
         return replace(settings, camera=replace(settings.camera, drop_probability=drop))
     return settings
@@ -272,7 +283,7 @@ class _Stream:
 
 def mujoco_arm(call: ArmCall) -> ArmResult:
     """The arm in MuJoCo (bat_opt.sim.mujoco_arm, docs/truth.md "The arm in MuJoCo"): the WAM's
-    500 Hz joint controller, with its realistic settings (damping, armature, latency, the filter),
+    500 Hz joint controller, with the world's ``[controller]`` (damping, armature, latency, the filter),
     tracks the commanded swing from rest at its start; the bat state is MuJoCo's at the instant its
     bat first touches the true object's outline (or, untouched, at the control tick nearest the
     commanded hit time, with that tick's time)."""
@@ -280,7 +291,9 @@ def mujoco_arm(call: ArmCall) -> ArmResult:
 
     P = call.problem
     stream = _Stream(call.segment, call.t_hit)
-    hit = M.hit_state(P.arm, stream, call.flight, P.object.shape, M.Settings.realistic(),
+    truth = getattr(call.settings, "truth", None)   # no world (a bare call): the built-in controller
+    controller = truth.controller if truth is not None else Controller()
+    hit = M.hit_state(P.arm, stream, call.flight, P.object.shape, M.Settings.realistic(**controller.settings_changes()),
                       until=call.t_hit + MUJOCO_AFTER, theta2_range=P.theta2_limits, gravity=P.model.gravity)
     if hit.touched:
         return ArmResult(float(hit.t_hit), tuple(map(float, hit.theta)), tuple(map(float, hit.theta_dot)))
@@ -291,7 +304,7 @@ def mujoco_arm(call: ArmCall) -> ArmResult:
     return ArmResult(float(tr.t[j]), tuple(map(float, tr.theta[j])), tuple(map(float, tr.theta_dot[j])))
 
 
-#: the arm truths by the [sim] arm name (bat_opt.problem.SIM_ARMS declares the names): (execute,
+#: the arm truths by the [sim] arm name (bat_opt.sim.worlds.SIM_ARMS declares the names): (execute,
 #: the miss source its errors are called). An arm in a physics engine registers here and declares
 #: its name there: ``execute(ArmCall) -> ArmResult`` tracks call.segment and returns the bat state
 #: when the bat first touches call.flight's object (t = that time; theta, theta_dot there).

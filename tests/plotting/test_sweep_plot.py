@@ -110,6 +110,9 @@ EXPECTED_UNITS = {
     "wam.joint2_sign": "-", "wam.joint4_sign": "-",
     "sim.drag_spread": "-", "sim.magnus": "-", "sim.camera_latency": "frames", "sim.calibration_offset": _LENGTH,
     "sim.calibration_rotation": _ANGLE, "sim.frame_jitter": "s", "sim.drop": "-", "sim.mu": "-",
+    "controller.latency_cycles": "-", "controller.kp": "N m/rad", "controller.kd": "N m s/rad",
+    "controller.damping": "N m s/rad", "controller.armature": "kg m^2", "controller.pd_limit": "N m",
+    "controller.torque_limit": "N m", "controller.velocity_filter": "rad/s", "controller.feedforward_scale": "-",
 }
 
 
@@ -117,7 +120,9 @@ def test_every_numeric_problem_key_has_its_unit():
     """The units the keys declare (which the sweep's axes, the reference and --help show) are the
     units each quantity has, written out here by hand. Bugs caught: a numeric key added without its
     unit (the axis would show it bare), a unit typed wrong on a declaration (rad/s for rad/s^2)."""
-    numeric = {f"{t}.{k}" for t, table in schema.TABLES.items() for k, key in table.keys.items()
+    from bat_opt.sim.worlds import WORLD_TABLES
+
+    numeric = {f"{t}.{k}" for t, table in {**schema.TABLES, **WORLD_TABLES}.items() for k, key in table.keys.items()
                if key.kind not in ("str", "bool")}
     assert numeric == set(EXPECTED_UNITS)
     assert UNITS == EXPECTED_UNITS

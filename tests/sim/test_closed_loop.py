@@ -214,7 +214,6 @@ def test_simulate_json_gives_per_throw_records_under_both_truths(run, ball):
     (the loop's own accuracy), its attribution's "actuation" step is the executed hit's error and
     its draws the nominal ones; the realistic record's keys, from one throw run here, are the same."""
     import json
-    from dataclasses import replace
 
     from bat_opt.sim.closed_loop import run_throw, throw_record
     from bat_opt.sim.truth import with_truth
@@ -233,9 +232,10 @@ def test_simulate_json_gives_per_throw_records_under_both_truths(run, ball):
         assert r["attribution_target_error_m"]["actuation"] == r["target_error_m"]
         assert r["truth"] == {"drag_factor": 1.0, "magnus_constant": 0.0}
         assert r["t_plan"] <= r["t_last_plan"] <= r["t_estimate"] < r["t_hit"]
-    P = replace(ball, sim=replace(ball.sim, arm="ideal"))
-    hand = world.random_hand_throws(np.random.default_rng(1), 1, around=P)
-    o = run_throw(P, hand[0], with_truth(LoopSettings(mode="plan-once"), P, 1, "realistic"), 1_000_003, 0)
+    from bat_opt.sim.worlds import Sim, World
+
+    hand = world.random_hand_throws(np.random.default_rng(1), 1, around=ball)
+    o = run_throw(ball, hand[0], with_truth(LoopSettings(mode="plan-once"), World(Sim(arm="ideal")), 1), 1_000_003, 0)
     assert set(throw_record(o)) == set(records[0])   # a record has every key, planned or not
 
 

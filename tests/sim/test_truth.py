@@ -12,7 +12,7 @@ import pytest
 from bat_opt import load_problem
 from bat_opt.model.drag import (AIR_DENSITY, DragFlight, closest_approach_to, cross_vertical, drag_for,
                                 magnus_acceleration, magnus_k, simulate_flight)
-from bat_opt.problem import Sim
+from bat_opt.sim.worlds import Sim, World
 from bat_opt.sim import world
 from bat_opt.sim.closed_loop import LoopSettings, run_throw, simulate, simulate_settings, summarize
 from bat_opt.sim.truth import RealisticCamera, realistic, throw_truth, with_truth
@@ -275,7 +275,7 @@ def test_a_seed_reproduces_a_realistic_run_exactly(ball):
     """Two realistic runs with one seed: every throw's outcome, attribution and truth draws equal
     (not only the summary). Bug caught: a draw from an unseeded generator, or from a stream
     shared across throws (then the order of the tasks would matter)."""
-    settings = [with_truth(LoopSettings(mode=m), ball, 4, "realistic") for m in ("plan-once", "replan")]
+    settings = [with_truth(LoopSettings(mode=m), World(), 4) for m in ("plan-once", "replan")]
     (a1, a2), _ = simulate_settings(ball, 3, 4, settings, progress=False)
     (b1, b2), _ = simulate_settings(ball, 3, 4, settings, progress=False)
     for x, y in zip(a1 + a2, b1 + b2):
@@ -434,17 +434,18 @@ def test_the_ideal_truth_misses_within_what_its_noise_explains(ball):
             assert o.target_error <= 2 * modes[0].accept_miss + z * sigma, (o.index, o.target_error, sigma)
 
 
-def test_ideal_run_ignores_the_sim_table(ball):
-    """--truth ideal with a [sim] table of large errors is the ideal truth: the settings carry no
-    truth and the camera keeps its drop probability. Bug caught: the [sim] table leaking into
-    the ideal truth (its drop probability, say)."""
-    P = replace(ball, sim=Sim(drag_spread=0.9, drop=0.5))
+def test_the_ideal_truth_has_no_world_and_a_world_sets_the_camera(ball):
+    """No world (the ideal truth) leaves the settings as they are; a world of large errors sets
+    the truth and the camera's drop probability from its [sim] table, and --drop overrides it.
+    Bug caught: a world's table leaking into the ideal truth (its drop probability, say), or
+    --drop ignored under a world."""
+    W = World(Sim(drag_spread=0.9, drop=0.5))
     s = LoopSettings()
-    assert with_truth(s, P, 0, "ideal") == s
-    r = with_truth(s, P, 0, "realistic")
+    assert with_truth(s, None, 0) == s
+    r = with_truth(s, W, 0)
     assert r.camera.drop_probability == 0.5 and r.truth.spec.drag_spread == 0.9
-    assert with_truth(s, P, 0, "realistic", drop=0.1).camera.drop_probability == 0.1
-    assert isinstance(throw_truth(P, r.truth, None, s.camera, 0).camera, RealisticCamera)
+    assert with_truth(s, W, 0, drop=0.1).camera.drop_probability == 0.1
+    assert isinstance(throw_truth(ball, r.truth, None, s.camera, 0).camera, RealisticCamera)
 
 
 def test_sweep_over_a_sim_key_changes_the_realistic_truth_only():
@@ -460,7 +461,7 @@ def test_sweep_over_a_sim_key_changes_the_realistic_truth_only():
     data = problem_data(EXAMPLES / "fig8a_pingpong.toml")
     params = [sweep.parse_param("sim.drag_spread=0,0.9")]
     s = LoopSettings(mode="plan-once")
-    real = sweep.run(data, params, 1, 0, s, progress=False, truth="realistic")
+    real = sweep.run(data, params, 1, 0, s, progress=False, world=({}, "realistic"))
     e_real = [r["summary"]["median_target_error_m"] for r in real]      # NaN: the bat missed
     assert math.isfinite(e_real[0]) and not e_real[1] == e_real[0]
     assert [r["planned"] for r in real] == [1, 1]

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from bat_opt import load_problem
-from bat_opt.problem import Sim
+from bat_opt.sim.worlds import Sim
 from bat_opt.sim.closed_loop import LoopSettings, simulate
 from bat_opt.sim.truth import realistic
 from conftest import EXAMPLES
