@@ -208,6 +208,22 @@ class Uncertainty:
         return Phi @ S @ np.swapaxes(Phi, -1, -2)
 
 
+#: WAM joints 2 and 4 as the planar theta1, theta2: the drives' reflected rotor inertia [kg m^2].
+#: Barrett's WAM inertial specification: total drive inertia at the output 0.094428 kg m^2 for
+#: each of motors 2 and 3 (ratio 28.25; both drive joint 2 through the differential, joint 3
+#: held) and 0.034628 for motor 4 (ratio 18).
+WAM_ARMATURE = (2 * 0.094428, 0.034628)
+#: Viscous friction of the drives at the joints [N m s/rad]: the motors' 7.549e-5 N m/rpm
+#: (7.209e-4 N m s/rad at the rotor) times the ratio squared, two motors on joint 2.
+WAM_DAMPING = (2 * 7.549e-5 * 60 / (2 * math.pi) * 28.25**2, 7.549e-5 * 60 / (2 * math.pi) * 18.0**2)
+#: libbarrett's command latency: a joint command takes effect one control cycle after it is sent
+WAM_LATENCY_CYCLES = 1
+#: at most this many control cycles of command latency (a tenth of a second at 500 Hz)
+MAX_LATENCY_CYCLES = 50
+#: identified damping and armature at most this large (a hundred times the WAM's largest)
+MAX_PLANT = 1e6
+
+
 def _held(default, help_):
     return key(default, kind="float", help=help_, unit="rad", limit=MAX_JOINT_ANGLE)
 
@@ -234,6 +250,16 @@ class Wam:
     joint4_offset: float = _held(0.0, "WAM joint 4 at theta2 = 0")
     joint4_sign: float = key(1.0, kind="float", choices=(1.0, -1.0), help="WAM joint 4 turns with (1) or against "
                              "(-1) theta2")
+    #: the controller as identified (what the robot was told of its own arm, which the world's
+    #: may differ from): the commands are sent this many cycles ahead of their time, and the
+    #: feed-forward torques include the drives' armature and damping
+    latency_cycles: int = key(WAM_LATENCY_CYCLES, kind="int", lo=0, hi=MAX_LATENCY_CYCLES,
+                              help="the controller's command latency as identified: commands are sent this many "
+                                   "control cycles early")
+    armature: tuple[float, float] = key(WAM_ARMATURE, kind="vec2", unit="kg m^2", lo=0.0, limit=MAX_PLANT,
+                                        help="the drives' reflected rotor inertia as identified (in the feed-forward)")
+    damping: tuple[float, float] = key(WAM_DAMPING, kind="vec2", unit="N m s/rad", lo=0.0, limit=MAX_PLANT,
+                                       help="the drives' viscous damping as identified (in the feed-forward)")
     #: mechanical ranges of WAM joints 1..4 [rad]
     ranges: tuple = ((-2.6, 2.6), (-2.0, 2.0), (-2.8, 2.8), (-0.9, 3.1))
 

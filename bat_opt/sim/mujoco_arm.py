@@ -55,8 +55,9 @@ class Settings:
     """The arm truth's physics and controller (defaults: the realistic WAM of docs/truth.md).
 
     ``feedforward`` says whose model the inverse dynamics uses: ``"plant"`` MuJoCo's own model of
-    the arm (damping and armature included: exact), ``"planner"`` the planner's rigid Table I
-    arm (no damping, no armature) with its masses and inertias times ``feedforward_scale``,
+    the arm (damping and armature included: exact), ``"planner"`` the robot's: the planner's rigid
+    Table I arm with its masses and inertias times ``feedforward_scale``, plus the drives'
+    armature and damping it identified (``ff_armature``, ``ff_damping``; zeros by default),
     ``"none"`` no feed-forward (PD only). The feed-forward acceleration is the command's mean
     over the coming control cycle, (dq[j+1] - dq[j]) * rate: held for the cycle it changes the
     arm's rate as the command's changes (the sampled ddq[j] held for a cycle would lag the
@@ -75,6 +76,10 @@ class Settings:
     latency_cycles: int = 1            #: command latency: the setpoint at tick k is row k - latency
     feedforward: str = "planner"       #: "plant" | "planner" | "none"
     feedforward_scale: float = 1.0     #: the "planner" feed-forward's masses and inertias times this
+    #: the "planner" feed-forward's drive armature and damping: what the robot identified of its
+    #: own drives (the problem's [wam]; zeros: the rigid Table I arm alone)
+    ff_armature: tuple[float, float] = (0.0, 0.0)
+    ff_damping: tuple[float, float] = (0.0, 0.0)
     #: cut-off of the first-order low-pass on the encoder differences that the PD's rate error
     #: uses [rad/s]; None: MuJoCo's exact joint rates
     velocity_filter: float | None = WAM_VELOCITY_FILTER
@@ -88,7 +93,7 @@ class Settings:
             bad("physics_rate", self.physics_rate, "must be a positive rate in Hz")
         if self.control_rate is not None and not (math.isfinite(self.control_rate) and self.control_rate > 0):
             bad("control_rate", self.control_rate, "must be a positive rate in Hz or None")
-        for name in ("damping", "armature", "kp", "kd"):
+        for name in ("damping", "armature", "kp", "kd", "ff_armature", "ff_damping"):
             v = getattr(self, name)
             if len(v) != 2 or not all(math.isfinite(x) and x >= 0 for x in v):
                 bad(name, v, "must be two finite values >= 0")
@@ -304,7 +309,8 @@ class ArmSimulator:
         if settings.feedforward == "plant":
             self._ff_model = self.model
         elif settings.feedforward == "planner":
-            self._ff_model = build_model(arm, replace(settings, damping=(0.0, 0.0), armature=(0.0, 0.0)),
+            self._ff_model = build_model(arm, replace(settings, damping=settings.ff_damping,
+                                                      armature=settings.ff_armature),
                                          theta2_range, gravity, settings.feedforward_scale)
         else:
             self._ff_model = None
@@ -344,7 +350,9 @@ class ArmSimulator:
         """Track ``commands`` from the next tick on: anything with ``t0`` (planning time of row 0
         [s]), ``rate`` [Hz], ``q``, ``dq``, ``ddq`` ((N, 2) arrays) and ``hit_index`` (a
         bat_opt.trajectory.commands.Commands). The setpoint at tick time t is the row nearest
-        to t - latency; before row 0 row 0, after the last row the last row."""
+        to t - latency; before row 0 row 0, after the last row the last row. A stream whose
+        ``lead_cycles`` is L was sent L cycles ahead of its rows' times (the robot compensating the
+        latency it identified): row j arrives at t0 + j / rate - L / rate."""
         if not getattr(commands, "made", True):
             raise InvalidArgument(f"the command stream has no trajectory ({getattr(commands, 'reason', '')})")
         rate = float(commands.rate)
@@ -355,7 +363,7 @@ class ArmSimulator:
                              f"control rate {control} Hz")
         self._n_sub, self._dt = int(round(n_sub)), 1.0 / control
         self.commands = commands
-        self._c = (float(commands.t0), rate, np.asarray(commands.q, float), np.asarray(commands.dq, float),
+        self._c = (float(commands.t0) - int(getattr(commands, "lead_cycles", 0)) / rate, rate, np.asarray(commands.q, float), np.asarray(commands.dq, float),
                    np.asarray(commands.ddq, float), int(getattr(commands, "hit_index", -1)))
 
     def _setpoint(self, t):

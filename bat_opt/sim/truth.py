@@ -269,7 +269,7 @@ class _Stream:
 
     made = True
 
-    def __init__(self, segment, t_hit: float, rate: float = MUJOCO_RATE):
+    def __init__(self, segment, t_hit: float, rate: float = MUJOCO_RATE, lead_cycles: int = 0):
         t0 = float(segment.start)
         n = int(math.ceil((t_hit + MUJOCO_AFTER - t0) * rate)) + 1
         t = t0 + np.arange(n) / rate
@@ -279,6 +279,7 @@ class _Stream:
         ddq = np.where(after[:, None], 0.0, ddq)
         self.t0, self.rate, self.q, self.dq, self.ddq = t0, rate, q, dq, ddq
         self.hit_index = int(round((t_hit - t0) * rate))
+        self.lead_cycles = int(lead_cycles)   # sent this many cycles ahead (the robot's latency compensation)
 
 
 def mujoco_arm(call: ArmCall) -> ArmResult:
@@ -290,10 +291,15 @@ def mujoco_arm(call: ArmCall) -> ArmResult:
     from bat_opt.sim import mujoco_arm as M     # MuJoCo loads only for this truth
 
     P = call.problem
-    stream = _Stream(call.segment, call.t_hit)
+    # the stream as the robot sends it, knowing its controller (the problem's [wam], as identified):
+    # a latency's worth of cycles early
+    stream = _Stream(call.segment, call.t_hit, lead_cycles=P.wam.latency_cycles)
     truth = getattr(call.settings, "truth", None)   # no world (a bare call): the built-in controller
     controller = truth.controller if truth is not None else Controller()
-    hit = M.hit_state(P.arm, stream, call.flight, P.object.shape, M.Settings.realistic(**controller.settings_changes()),
+    # the controller runs the robot's own model in its feed-forward: the identified drives of [wam]
+    settings = M.Settings.realistic(**controller.settings_changes(), ff_armature=P.wam.armature,
+                                    ff_damping=P.wam.damping)
+    hit = M.hit_state(P.arm, stream, call.flight, P.object.shape, settings,
                       until=call.t_hit + MUJOCO_AFTER, theta2_range=P.theta2_limits, gravity=P.model.gravity)
     if hit.touched:
         return ArmResult(float(hit.t_hit), tuple(map(float, hit.theta)), tuple(map(float, hit.theta_dot)))

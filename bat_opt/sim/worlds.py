@@ -16,7 +16,6 @@ once, on its table's dataclass (bat_opt.schema.key), as a problem's are.
 
 from __future__ import annotations
 
-import math
 import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
@@ -24,7 +23,8 @@ from pathlib import Path
 from bat_opt.errors import BatOptError
 from bat_opt.model.constants import (MAX_CALIBRATION_OFFSET, MAX_CALIBRATION_ROTATION, MAX_CAMERA_LATENCY,
                                      MAX_DRAG_SPREAD, MAX_FRAME_JITTER, MAX_FRICTION, MAX_LIFT_SLOPE, MAX_TORQUE)
-from bat_opt.problem import ProblemError, Table, read_table, reference_markdown, reference_toml
+from bat_opt.problem import (MAX_LATENCY_CYCLES, WAM_ARMATURE, WAM_DAMPING, WAM_LATENCY_CYCLES, ProblemError, Table,
+                             read_table, reference_markdown, reference_toml)
 from bat_opt.registry import Registry
 from bat_opt.schema import key, keys_of
 
@@ -69,14 +69,9 @@ class Sim:
 
 # --- the WAM as the world has it: the MuJoCo arm's plant and controller (docs/truth.md) --------
 
-#: WAM joints 2 and 4 as the planar theta1, theta2: the drives' reflected rotor inertia [kg m^2].
-#: Barrett's WAM inertial specification: total drive inertia at the output 0.094428 kg m^2 for
-#: each of motors 2 and 3 (ratio 28.25; both drive joint 2 through the differential, joint 3
-#: held) and 0.034628 for motor 4 (ratio 18).
-WAM_ARMATURE = (2 * 0.094428, 0.034628)
-#: Viscous friction of the drives at the joints [N m s/rad]: the motors' 7.549e-5 N m/rpm
-#: (7.209e-4 N m s/rad at the rotor) times the ratio squared, two motors on joint 2.
-WAM_DAMPING = (2 * 7.549e-5 * 60 / (2 * math.pi) * 28.25**2, 7.549e-5 * 60 / (2 * math.pi) * 18.0**2)
+#: the WAM's drives (armature, damping) and command latency: the truth's defaults are the values
+#: the problem's [wam] identifies (bat_opt.problem, where their sources are given); a world may
+#: set others, which the robot does not read
 #: libbarrett's joint-position PID gains for a 4-DOF WAM (config/wam4.conf), joints 2 and 4:
 #: kp [N m/rad], kd [N m s/rad]; the integral gains (5 and 0.5) are left out (below 0.1 N m
 #: over a throw).
@@ -89,8 +84,6 @@ WAM_PD_LIMIT = (20.0, 15.0)
 WAM_VELOCITY_FILTER = 180.0
 #: whose model the controller's inverse-dynamics feed-forward uses (bat_opt.sim.mujoco_arm.Settings)
 FEEDFORWARDS = ("plant", "planner", "none")
-#: at most this many control cycles of command latency (a tenth of a second at 500 Hz)
-MAX_LATENCY_CYCLES = 50
 #: gains, damping and armature at most this large (a hundred times the WAM's largest)
 MAX_GAIN = 1e6
 
@@ -105,7 +98,7 @@ class Controller:
     truth runs (bat_opt.sim.mujoco_arm.Settings; docs/truth.md "The arm in MuJoCo" for every
     value's source). The planner's arm has none of it: no damping, no armature, no latency."""
 
-    latency_cycles: int = key(1, kind="int", lo=0, hi=MAX_LATENCY_CYCLES,
+    latency_cycles: int = key(WAM_LATENCY_CYCLES, kind="int", lo=0, hi=MAX_LATENCY_CYCLES,
                               help="command latency: the setpoint at control tick k is the command of tick k - this")
     kp: tuple[float, float] = _pair(WAM_KP, "PD position gains of joints 2 and 4", "N m/rad")
     kd: tuple[float, float] = _pair(WAM_KD, "PD rate gains", "N m s/rad")
@@ -120,8 +113,9 @@ class Controller:
     velocity_filter: float = key(WAM_VELOCITY_FILTER, kind="float", unit="rad/s", lo=0.0, lo_open=True,
                                  limit=1e5, help="cut-off of the low-pass on the encoders' differences")
     feedforward: str = key("planner", kind="str", choices=FEEDFORWARDS,
-                           help='whose model the feed-forward uses: "planner" (the rigid Table I arm) | "plant" '
-                                '(the plant\'s own, exact) | "none" (PD only)')
+                           help='whose model the feed-forward uses: "planner" (the robot\'s: the rigid Table I arm '
+                                'with [wam]\'s identified armature and damping) | "plant" (the plant\'s own, exact) | '
+                                '"none" (PD only)')
     feedforward_scale: float = key(1.0, kind="float", lo=0.0, lo_open=True, limit=100.0,
                                    help="the planner feed-forward's masses and inertias times this")
 

@@ -75,7 +75,9 @@ class Commands:
     q: np.ndarray = None           #: planar joint angles (N, 2) [rad]
     dq: np.ndarray = None          #: (N, 2) [rad/s]
     ddq: np.ndarray = None         #: (N, 2) [rad/s^2]
-    torque: np.ndarray = None      #: (N, 2) [N m], inverse dynamics
+    #: (N, 2) [N m], the feed-forward: the rigid arm's inverse dynamics plus the drives' armature
+    #: and damping as identified (the problem's [wam] armature x ddq + damping x dq)
+    torque: np.ndarray = None
     hit_index: int = -1            #: the row at the hit (pre-impact values)
     swing_start: float = math.nan  #: planning time [s]
     swing: SwingResult = None
@@ -86,6 +88,9 @@ class Commands:
     peak_tip_speed: float = math.nan     #: [m/s]
     peak_elbow_speed: float = math.nan   #: [m/s]
     time_s: float = math.nan
+    #: the stream is to be sent this many control cycles ahead of its rows' times: the
+    #: controller's command latency as identified (the problem's [wam] latency_cycles)
+    lead_cycles: int = 0
 
     @property
     def made(self) -> bool:
@@ -166,6 +171,7 @@ def build_commands(problem, plan: Plan, generator: str = "ruckig", rate: float |
         q[after], dq[after] = plan.theta, 0.0
     torque = np.stack(A.inverse_dynamics(arm, q[:, 0], q[:, 1], dq[:, 0], dq[:, 1], ddq[:, 0], ddq[:, 1],
                                          P.model.gravity), axis=-1)
+    torque = torque + np.asarray(P.wam.armature) * ddq + np.asarray(P.wam.damping) * dq   # the drives, identified
     v_after = tuple(float(v) for v in v_after)
     notes = []
     if swing.message:
@@ -178,7 +184,7 @@ def build_commands(problem, plan: Plan, generator: str = "ruckig", rate: float |
     ok = all(ok is not False for _, _, ok in checks.values())
     return Commands(CommandStatus.OK if ok else CommandStatus.CHECK_FAILED, generator, "", rate, t0, ta - t0,
                     q, dq, ddq, torque, n_hit, seg.start, swing, v_after, brake_end, checks, tuple(notes), tip,
-                    elbow, time.perf_counter() - t_start)
+                    elbow, time.perf_counter() - t_start, int(P.wam.latency_cycles))
 
 
 def _check(P, plan, q, dq, ddq, torque, h, rate, velocity_after, jerk_limited, generator, limits: Limits):

@@ -66,7 +66,8 @@ def time_from_start(t: float) -> tuple[int, int]:
 
 def meta(problem, plan, cmd: Commands) -> dict:
     """The exported file's metadata as a JSON-ready dict: hit time and row, swing start and
-    follow-through end (file time [s]), rate [Hz], generator, limits, joint map, the plan,
+    follow-through end (file time [s]), rate [Hz], ``send_lead_cycles`` (send each row this many
+    control cycles before its time: the controller's identified command latency), generator, limits, joint map, the plan,
     post-impact rates [rad/s], peak torques [N m], peak speeds [m/s], checks and notes."""
     w, arm = problem.wam, problem.arm
     return json_value({
@@ -76,6 +77,7 @@ def meta(problem, plan, cmd: Commands) -> dict:
         "swing_start": cmd.swing_start - cmd.t0,
         "follow_through_end": cmd.brake_end - cmd.t0,
         "rate": cmd.rate,
+        "send_lead_cycles": cmd.lead_cycles,
         "generator": cmd.generator,
         "jerk_limited": cmd.swing.segment.jerk_limited,
         "swing_time_optimal_s": cmd.swing.time_optimal,

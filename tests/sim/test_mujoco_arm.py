@@ -158,7 +158,9 @@ def _plan(P):
     planner = get_planner("discretised")
     plan = planner.solve(P, planner.Options())
     assert plan.ok, plan.reason
-    C = build_commands(P, plan)
+    # the stream as the planner samples it, sent on its own times: these tests are of the plant and
+    # its controller, not of the robot's compensation of them (tests/sim/test_worlds.py has that)
+    C = replace(build_commands(P, plan), lead_cycles=0)
     assert C.made, C.reason
     return plan, C
 

@@ -116,7 +116,10 @@ def test_an_untouched_mujoco_arm_reports_the_tick_nearest_the_hit_with_its_time(
     t_hit = 0.3011
     res = mujoco_arm(ArmCall(ball, Swing, t_hit, ((0.29, 1.1989), (0.6022, -1.0)), far, None, None))
     assert res.t == pytest.approx(0.302, abs=1e-12)
-    tr = M.track(ball.arm, _Stream(Swing, t_hit), M.Settings.realistic(), until=t_hit + MUJOCO_AFTER,
+    # the arm truth's own stream and controller: sent a cycle early, the identified drives in the
+    # feed-forward (the robot's compensation, from the problem's [wam])
+    S = M.Settings.realistic(ff_armature=ball.wam.armature, ff_damping=ball.wam.damping)
+    tr = M.track(ball.arm, _Stream(Swing, t_hit, lead_cycles=ball.wam.latency_cycles), S, until=t_hit + MUJOCO_AFTER,
                  theta2_range=ball.theta2_limits, gravity=ball.model.gravity)
     k = int(np.flatnonzero(np.isclose(tr.t, 0.302, rtol=0, atol=1e-12))[0])
     assert res.theta == tuple(tr.theta[k]) and res.theta_dot == tuple(tr.theta_dot[k])

@@ -142,3 +142,39 @@ def test_sweep_sweeps_a_controller_key_in_the_world_and_refuses_a_bad_one(run, t
     code, out, err = run("sweep", EXAMPLES / "fig8a_pingpong.toml", "--ignore-hit-time",
                          "--param", "controller.latency_cycles=1,3", "--throws", "1")
     assert code == 2 and "does not apply under --truth ideal" in err
+
+
+def _touch_errors(problem, world, throws=4, seed=3):
+    """The MuJoCo arm's largest joint-angle [rad] and joint-rate [rad/s] errors at the touch,
+    median over the planned throws, with every flight and camera source of ``world`` off and a
+    noiseless loop (what is left is the arm's)."""
+    import numpy as np
+
+    off = replace(world.sim, drag_spread=0.0, magnus=0.0, camera_latency=0.0, calibration_offset=0.0,
+                  calibration_rotation=0.0, frame_jitter=0.0, drop=0.0)
+    S = with_truth(LoopSettings.noiseless(mode="plan-once"), replace(world, sim=off), seed)
+    (out,), _ = simulate_settings(problem, throws, seed, [S], progress=False)
+    planned = [o for o in out if o.planned]
+    assert len(planned) >= 3
+    angle = [max(abs(e - c) for e, c in zip(o.executed[0], o.commanded[0])) for o in planned]
+    rate = [max(abs(e - c) for e, c in zip(o.executed[1], o.commanded[1])) for o in planned]
+    return float(np.median(angle)), float(np.median(rate))
+
+
+def test_commands_that_know_their_controller_track_the_plan_and_a_wrong_belief_does_not():
+    """The robot sends its commands a latency early and runs its identified drives in the
+    feed-forward ([wam] latency_cycles, armature, damping): with every flight and camera source
+    off the MuJoCo arm touches within 2.5 mrad and 70 mrad/s of the plan (measured 1.8 mrad and
+    33 mrad/s; 0.3 and 6 without the controller's rate filter, whose lag the D term still sees),
+    where a robot that believes its controller has no latency and no drives touches about
+    11 mrad and 90 mrad/s off (the uncompensated stream of before). Bug caught: the lead applied
+    with the wrong sign or not at all (measured 5.1 mrad with the drives alone), the identified
+    drives left out of the feed-forward (3.8 mrad and 115 mrad/s with the lead alone), the
+    world's controller read instead of the problem's belief (then the wrong belief below would
+    track)."""
+    P = load_problem(EXAMPLES / "fig8a_pingpong.toml").with_task(hit_time=None)
+    angle, rate = _touch_errors(P, default_world())
+    assert angle < 2.5e-3 and rate < 0.07, (angle, rate)
+    naive = replace(P, wam=replace(P.wam, latency_cycles=0, armature=(0.0, 0.0), damping=(0.0, 0.0)))
+    angle0, rate0 = _touch_errors(naive, default_world())
+    assert angle0 > 8e-3 and angle0 > 4 * angle, (angle0, angle)
