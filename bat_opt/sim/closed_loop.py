@@ -570,7 +570,10 @@ def summarize(outcomes, label: str = "") -> dict:
     a JSON-ready dict with counts and percentages, the success rate of the planned throws with
     its 95 % Wilson interval and the planned fraction beside it (the one definition of success
     every table and text output uses: :func:`success_text`), planning times per frame [ms], the
-    median target error [m], the miss sources and the median number of re-plans."""
+    median target error [m], the miss sources, the median number of re-plans, and the prediction
+    error at the hit [m] (|predicted - true| object position at the hit on the flight a plan was
+    made on: at the first plan, and at the last re-plan that re-targeted the swing, which in
+    plan-once is the first plan) as its median and 95th percentile over the planned throws."""
     n = len(outcomes)
     planned = [o for o in outcomes if o.planned]
     counts = {c: sum(o.category == c for o in planned) for c in CATEGORIES}
@@ -598,7 +601,22 @@ def summarize(outcomes, label: str = "") -> dict:
         "median_target_error_m": float(np.median(errs)) if errs else math.nan,
         "miss_sources": sources,
         "replans_median": float(np.median([o.replans for o in planned])) if planned else 0.0,
+        "prediction_error_at_hit_m": {"first_plan": _spread(o.estimate_error_first_plan for o in planned),
+                                      "last_plan": _spread(o.estimate_error_last_plan for o in planned)},
     }
+
+
+def _spread(values) -> dict:
+    """{"n", "median", "p95"} of the finite ``values`` (NaN where there are none)."""
+    v = np.array([x for x in values if math.isfinite(x)], dtype=float)
+    if not len(v):
+        return {"n": 0, "median": math.nan, "p95": math.nan}
+    return {"n": int(len(v)), "median": float(np.median(v)), "p95": float(np.percentile(v, 95))}
+
+
+def _mm(summary, which: str, stat: str) -> str:
+    v = summary.get("prediction_error_at_hit_m", {}).get(which, {}).get(stat, math.nan)
+    return f"{v * 1e3:.1f} mm" if math.isfinite(v) else "none"
 
 
 def success_text(success: int, planned: int) -> str:
@@ -620,7 +638,7 @@ def format_summary(summaries, paper_key=None) -> str:
     planned throws, as Table II counts them), with the paper's Table II row for ``paper_key`` (a
     key of :data:`PAPER_TABLE_II`) if given, then one line per summary: the planned fraction,
     the success over the planned throws with its 95 % interval (:func:`success_text`), planning
-    times [ms] and target errors [cm]."""
+    times [ms], target errors [cm] and the prediction error at the hit [mm]."""
     def num(v, spec, unit=""):
         """A number with its unit, or "none" where nothing was measured (no plan, no frame)."""
         return f"{v:{spec}}{unit}" if v is not None and math.isfinite(v) else "none"
@@ -646,7 +664,9 @@ def format_summary(summaries, paper_key=None) -> str:
                      f"{' of the planned' if s['planned'] else ''}; planning time per frame median "
                      f"{num(pt['median'], '.2f', ' ms')}, p95 {num(pt['p95'], '.2f', ' ms')} over {pt['frames']} frames; "
                      f"median target error {num(err * 100 if err is not None else None, '.1f', ' cm')}; "
-                     "misses by source: "
+                     f"prediction error at the hit median {_mm(s, 'first_plan', 'median')} (p95 "
+                     f"{_mm(s, 'first_plan', 'p95')}) at the first plan, {_mm(s, 'last_plan', 'median')} (p95 "
+                     f"{_mm(s, 'last_plan', 'p95')}) at the last; misses by source: "
                      + (", ".join(f"{k} {v}" for k, v in sorted(s["miss_sources"].items())) or "none"))
     return "\n".join(lines)
 

@@ -298,3 +298,27 @@ def test_success_is_over_the_planned_throws_with_the_planned_fraction_everywhere
     lo, hi = _wilson_by_root_finding(2, 7)
     assert success_text(2, 7) == f"2/7 = 28.6 % [{100 * lo:.1f}, {100 * hi:.1f}]"
     assert summarize(outs)["success"]["of_planned"] == pytest.approx(2 / 7)
+
+
+def test_the_summary_reports_the_prediction_error_at_the_hit_at_the_first_and_the_last_plan():
+    """Over the planned throws only, NaN-free: the median and the 95th percentile (linear
+    interpolation) of the first plan's and the last re-plan's prediction errors, written out here
+    for five throws by hand. Bug caught: an unplanned throw's NaN or a no-plan throw counted, the
+    first and last plan swapped, a p95 that is the maximum."""
+    from bat_opt.sim.closed_loop import ThrowOutcome, format_summary, summarize
+
+    first = [0.010, 0.020, 0.030, 0.040, 0.100]
+    last = [0.005, 0.010, 0.015, 0.020, 0.050]
+    outs = [ThrowOutcome(index=i, planned=True, category="success", target_error=0.0,
+                         estimate_error_first_plan=f, estimate_error_last_plan=l)
+            for i, (f, l) in enumerate(zip(first, last))]
+    outs.append(ThrowOutcome(index=5))   # no plan: its errors are NaN and it is not a planned throw
+    s = summarize(outs, "x")["prediction_error_at_hit_m"]
+    assert s["first_plan"]["n"] == 5 and s["first_plan"]["median"] == pytest.approx(0.030)
+    # p95 of 5 values, linear: position 0.95 * 4 = 3.8 between 0.040 and 0.100 -> 0.088
+    assert s["first_plan"]["p95"] == pytest.approx(0.088)
+    assert s["last_plan"]["median"] == pytest.approx(0.015) and s["last_plan"]["p95"] == pytest.approx(0.044)
+    text = format_summary([summarize(outs, "x")])
+    assert "prediction error at the hit median 30.0 mm (p95 88.0 mm) at the first plan, 15.0 mm (p95 44.0 mm)" in text
+    empty = summarize([ThrowOutcome(index=0)], "y")["prediction_error_at_hit_m"]["first_plan"]
+    assert empty["n"] == 0 and math.isnan(empty["median"])
