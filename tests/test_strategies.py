@@ -22,6 +22,7 @@ from bat_opt.model import arm as arm_model
 from bat_opt.model import impact_models, selection as model_selection
 from bat_opt.model.impact_models import rigid
 from bat_opt.model.swing import SWING_MODELS
+from bat_opt.sim import MODES as LOOP_MODES
 from bat_opt.problem import POLICIES, ProblemError, default_problem, problem_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -116,11 +117,11 @@ def test_the_selections_scores_are_what_their_docs_say():
 
 def test_no_name_of_a_strategy_is_compared_as_a_string_outside_its_registry():
     """The count the issue asks to be zero: comparisons (==, !=, in) of an impact, energy, swing
-    model, selection or scan policy name, or the `friction > 0` test, anywhere in bat_opt or
+    model, selection, scan policy or closed-loop mode name, or the `friction > 0` test, anywhere in bat_opt or
     formulations outside the registries. Bug caught: a new branch on a name that a registered
     strategy would not reach (as Problem.swing_eps once tested model.swing == "jerk-limited")."""
     names = set(impact_models.IMPACT_MODELS) | set(arm_model.ENERGY_MODELS) | set(model_selection.SELECTIONS) \
-        | set(impact_models.CONTACT_LAWS) | set(SWING_MODELS) | set(POLICIES)
+        | set(impact_models.CONTACT_LAWS) | set(SWING_MODELS) | set(POLICIES) | set(LOOP_MODES)
     registries = {"bat_opt/model/impact_models", "bat_opt/model/selection.py"}
     found = []
     for path in sorted((ROOT / "bat_opt").rglob("*.py")) + sorted((ROOT / "formulations").rglob("*.py")):

@@ -404,7 +404,7 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
         out.frames.append(rec)
         if not conv:
             continue
-        if seg is not None and S.mode == "plan-once":
+        if seg is not None and not MODES.lookup(S.mode).replans:
             continue
         t_start = time.perf_counter()
         if seg is None:
