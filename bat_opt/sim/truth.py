@@ -32,7 +32,7 @@ changes nothing that another source drew, and scaling a source scales the same r
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, replace
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -62,17 +62,24 @@ class Realistic:
     Made by :func:`realistic`; carried by :class:`bat_opt.sim.closed_loop.LoopSettings` (its
     ``truth``; None is the ideal truth)."""
 
-    spec: Sim                               #: the world's [sim] table
+    world: World                            #: the world: its [sim] and [controller] tables, its name
     calibration_offset: tuple[float, float]  #: the camera's position offset this run [m]
     calibration_rotation: float             #: the camera's rotation about J1 this run [rad]
     seed: int = 0                           #: the run's seed the calibration was drawn from
-    controller: Controller = Controller()   #: the world's [controller]: the MuJoCo arm's
-    world: str = "realistic"                #: the world's name (its file's stem; realistic: the built-in)
+
+    @property
+    def spec(self) -> Sim:
+        """The world's ``[sim]`` table: the error sources' sizes."""
+        return self.world.sim
+
+    @property
+    def controller(self) -> Controller:
+        """The world's ``[controller]``: the MuJoCo arm's controller and plant."""
+        return self.world.controller
 
     def as_dict(self) -> dict:
-        """JSON-ready: the world's tables and the calibration drawn."""
-        return {"truth": "realistic", "world": self.world, "sim": asdict(self.spec),
-                "controller": asdict(self.controller),
+        """JSON-ready: the world (its name and tables) and the calibration drawn."""
+        return {"truth": "realistic", **self.world.as_dict(),
                 "calibration_offset_m": list(self.calibration_offset),
                 "calibration_rotation_rad": self.calibration_rotation}
 
@@ -80,7 +87,7 @@ class Realistic:
         """One line for the text output."""
         s = self.spec
         dx, dy = self.calibration_offset
-        world = "realistic" if self.world == "realistic" else f"world {self.world}"
+        world = "realistic" if self.world.name == "realistic" else f"world {self.world.name}"
         return (f"truth     {world}: arm {s.arm}, drag C_d x (1 +- {s.drag_spread:g}), Magnus lift slope "
                 f"{s.magnus:g}, camera latency {s.camera_latency:g} frames, jitter {s.frame_jitter * 1e3:g} ms, "
                 f"calibration offset ({dx * 1e3:+.2f}, {dy * 1e3:+.2f}) mm and rotation "
@@ -97,8 +104,8 @@ def realistic(world: World | Sim, seed: int) -> Realistic:
         raise InvalidArgument(f"world = {world!r}: must be a bat_opt.sim.worlds.World (or its Sim table)")
     spec = world.sim
     z = _stream(seed, "calibration").standard_normal(3)
-    return Realistic(spec, (float(spec.calibration_offset * z[0]), float(spec.calibration_offset * z[1])),
-                     float(spec.calibration_rotation * z[2]), int(seed), world.controller, world.name)
+    return Realistic(world, (float(spec.calibration_offset * z[0]), float(spec.calibration_offset * z[1])),
+                     float(spec.calibration_rotation * z[2]), int(seed))
 
 
 def with_truth(settings, world: World | None, seed: int, drop: float | None = None):
