@@ -658,26 +658,33 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     return problem
 
 
+def read_toml_file(path, error=None) -> dict:
+    """The tables of the TOML file at ``path``, as parsed; a file that cannot be read, is not
+    UTF-8 or is malformed raises ``error`` (an exception class; default :class:`ProblemError`)
+    naming the file. A byte-order mark (some Windows editors write one) is no part of the TOML:
+    tomllib would call it an invalid statement at line 1, column 1. The world file's reader uses
+    it too."""
+    error = ProblemError if error is None else error
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as e:
+        raise error(f"{path}: cannot read ({e.strerror})") from None
+    except UnicodeDecodeError:
+        raise error(f"{path}: not a UTF-8 text file") from None
+    try:
+        return tomllib.loads(text.removeprefix("\ufeff"))
+    except tomllib.TOMLDecodeError as e:
+        raise error(f"{path}: malformed TOML: {e}") from None
+
+
 def problem_data(path=None) -> dict:
     """The tables of a problem file (TOML), or of the built-in default with ``path`` None, as
     parsed dicts (not yet validated: :func:`problem_from_dict` does that)."""
     if path is None:
         text = resources.files("bat_opt").joinpath("data", DEFAULT_PROBLEM).read_text(encoding="utf-8")
         return tomllib.loads(text)
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as e:
-        raise ProblemError(f"{path}: cannot read ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise ProblemError(f"{path}: not a UTF-8 text file") from None
-    # a byte-order mark (some Windows editors write one) is no part of the TOML: tomllib would
-    # call it an invalid statement at line 1, column 1
-    text = text.removeprefix("\ufeff")
-    try:
-        return tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise ProblemError(f"{path}: malformed TOML: {e}") from None
+    return read_toml_file(path)
 
 
 def load_problem(path) -> Problem:

@@ -16,7 +16,6 @@ once, on its table's dataclass (bat_opt.schema.key), as a problem's are.
 
 from __future__ import annotations
 
-import tomllib
 from dataclasses import asdict, dataclass, field, fields
 from pathlib import Path
 
@@ -24,7 +23,7 @@ from bat_opt.errors import BatOptError
 from bat_opt.model.constants import (MAX_CALIBRATION_OFFSET, MAX_CALIBRATION_ROTATION, MAX_CAMERA_LATENCY,
                                      MAX_DRAG_SPREAD, MAX_FRAME_JITTER, MAX_FRICTION, MAX_LIFT_SLOPE, MAX_TORQUE)
 from bat_opt.problem import (MAX_LATENCY_CYCLES, WAM_ARMATURE, WAM_DAMPING, WAM_LATENCY_CYCLES, ProblemError, Table,
-                             read_table, reference_markdown, reference_toml)
+                             read_table, read_toml_file, reference_markdown, reference_toml)
 from bat_opt.registry import Registry
 from bat_opt.schema import key, keys_of
 
@@ -165,18 +164,7 @@ def world_from_dict(data: dict, name: str = "world") -> World:
 def world_file_data(path) -> dict:
     """The tables of the world file at ``path`` as parsed (not yet validated:
     :func:`world_from_dict` does that); an unreadable or malformed file is a WorldError naming it."""
-    path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8").removeprefix("\ufeff")
-    except OSError as e:
-        raise WorldError(f"{path}: cannot read ({e.strerror})") from None
-    except UnicodeDecodeError:
-        raise WorldError(f"{path}: not a UTF-8 text file") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as e:
-        raise WorldError(f"{path}: malformed TOML: {e}") from None
-    return data
+    return read_toml_file(path, WorldError)
 
 
 def load_world(path) -> World:
