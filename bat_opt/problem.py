@@ -18,11 +18,8 @@ from bat_opt.errors import BatOptError
 from bat_opt.registry import Registry
 from bat_opt.schema import Key, key, keys_of, toml_value
 from bat_opt.model.arm import ENERGY_MODELS, Arm
-from bat_opt.model.constants import (GRAVITY, MAX_ANGLE, MAX_CALIBRATION_OFFSET, MAX_CALIBRATION_ROTATION,  # noqa: F401
-                                     MAX_CAMERA_LATENCY, MAX_DISTANCE, MAX_DRAG_SPREAD, MAX_FRAME_JITTER,
-                                     MAX_FRICTION, MAX_GRAVITY, MAX_INERTIA, MAX_JERK, MAX_JOINT_ACCELERATION,
-                                     MAX_JOINT_ANGLE, MAX_JOINT_RATE, MAX_LATENCY, MAX_LIFT_SLOPE, MAX_MASS,
-                                     MAX_SIZE, MAX_SPEED, MAX_SPIN, MAX_TIME, MAX_TORQUE)
+from bat_opt.model.constants import (GRAVITY, MAX_DISTANCE, MAX_FRICTION, MAX_GRAVITY, MAX_INERTIA, MAX_JOINT_ANGLE,
+                                     MAX_LATENCY, MAX_MASS, MAX_TIME)
 from bat_opt.model.flight import Flight, FreeFlight, reach_window
 from bat_opt.model.impact_models import IMPACT_MODELS, contact_law, impact_model
 #: how a planner chooses among the feasible hit states (docs/model.md, sec. 13): the registry
@@ -405,9 +402,14 @@ _REQUIRED_TABLES = tuple(name for name, t in TABLES.items() if t.required)
 _COMMENT_COLUMN = 29
 
 
+def _is_shape_key(table: str, name: str) -> bool:
+    """Whether ``[table] name`` is a shape's parameter (which only its shape takes)."""
+    return table == "object" and name not in _OBJECT_COMMON
+
+
 def _key_help(table: str, name: str, k: Key) -> str:
     """A key's help with its unit; a shape parameter's says which shapes take it."""
-    if table == "object" and name != "shape" and name not in keys_of(ObjectSpec):
+    if _is_shape_key(table, name):
         text = "; ".join(f"{cls.kind}: {cls.keys[name].help}" for cls in SHAPES.values() if name in cls.keys)
     else:
         text = k.help
@@ -434,7 +436,7 @@ def reference_toml(tables: dict | None = None, data: dict | None = None) -> str:
         given = data.get(table, {})
         shape = given.get("shape")
         for name, k in t.keys.items():
-            shape_key = table == "object" and name not in _OBJECT_COMMON
+            shape_key = _is_shape_key(table, name)
             if name in given:
                 text = f"{name} = {toml_value(given[name])}"
             elif k.default is not None and not shape_key:
@@ -464,7 +466,7 @@ def reference_markdown(tables: dict | None = None) -> str:
         for name, k in t.keys.items():
             if k.required:
                 default = "required"
-            elif table == "object" and name not in _OBJECT_COMMON:
+            elif _is_shape_key(table, name):
                 default = "the shape's"
             else:
                 default = "absent" if k.default is None else f"`{toml_value(k.default)}`"
