@@ -19,6 +19,7 @@ with a traceback of their own.
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import signal
 import sys
@@ -172,32 +173,23 @@ def run_tasks(fn: Callable, tasks: Sequence, scheduler: str = SCHEDULER_LOCAL, w
         On Ctrl-C, once the unfinished tasks are cancelled and the local cluster is shut down,
         with the results of the tasks that finished.
     """
-    n = len(tasks)
-    bar = _Progress(n, desc, progress)
-    out, finished = [None] * n, [False] * n
-    interrupted = False
-    try:
-        if scheduler == SCHEDULER_LOCAL and workers <= 1:
-            for i, t in enumerate(tasks):
-                out[i] = fn(t)
-                finished[i] = True
-                bar.update()
-            return out
-        return _run_on_cluster(fn, tasks, scheduler, workers, out, finished, bar)
-    except KeyboardInterrupt:
-        interrupted = True
-        raise Interrupted(out, finished) from None
-    finally:
-        bar.close(interrupted)
+    with task_pool(scheduler, workers) as run:
+        return run(fn, tasks, progress, desc)
 
 
-def _run_on_cluster(fn, tasks, scheduler, workers, out, finished, bar) -> list:
-    """:func:`run_tasks` on a Dask scheduler (a local cluster of ``workers`` processes or an
-    address), filling ``out`` and ``finished`` as the tasks complete."""
+@contextlib.contextmanager
+def task_pool(scheduler: str = SCHEDULER_LOCAL, workers: int = 1):
+    """One scheduler for several rounds of tasks: yields ``run(fn, tasks, progress=True, desc="")``,
+    which is :func:`run_tasks` on the pool's cluster (started once, shut down on leaving), for a
+    computation whose later tasks depend on earlier results (the closed loop's learning runs its
+    throws in order, each batch with what the throws before it taught)."""
+    if scheduler == SCHEDULER_LOCAL and workers <= 1:
+        yield functools.partial(_run_rounds, None)
+        return
     distributed = require("dask.distributed", f"a local cluster (--workers {workers})" if scheduler == SCHEDULER_LOCAL
                           else f"a Dask scheduler (--scheduler {scheduler})")
-    Client, LocalCluster, as_completed = distributed.Client, distributed.LocalCluster, distributed.as_completed
-    cluster = client = futures = None
+    Client, LocalCluster = distributed.Client, distributed.LocalCluster
+    cluster = client = None
     try:
         if scheduler == SCHEDULER_LOCAL:
             # the workers are started with SIGINT ignored (see the module docstring); silence_logs
@@ -212,34 +204,62 @@ def _run_on_cluster(fn, tasks, scheduler, workers, out, finished, bar) -> list:
             client = Client(cluster if cluster is not None else scheduler, timeout=CONNECT_TIMEOUT)
         except (OSError, TimeoutError) as e:
             raise SchedulerError(f"{scheduler}: cannot connect ({e})") from None
-        futures = client.map(fn, list(tasks), pure=False)
-        index = {f.key: i for i, f in enumerate(futures)}
-        try:
-            for future in as_completed(futures):
-                i = index[future.key]
-                out[i] = future.result()
-                finished[i] = True
-                bar.update()
-        except KeyboardInterrupt:
-            # the tasks that finished between the last result taken and the Ctrl-C count too
-            with _sigint_ignored():
-                for i, f in enumerate(futures):
-                    if not finished[i] and f.status == "finished":
-                        with contextlib.suppress(Exception):
-                            out[i] = f.result(timeout=CONNECT_TIMEOUT)
-                            finished[i] = True
-            raise
-        return out
+        yield functools.partial(_run_rounds, (client, distributed.as_completed))
     finally:
-        # client before cluster, the unfinished tasks cancelled (on a shared scheduler they would
-        # run on), quietly and not to be interrupted half-way (every step has its timeout)
+        # client before cluster, quietly and not to be interrupted half-way (every step has its timeout)
         with _sigint_ignored(), _quiet():
             if client is not None:
-                if futures is not None and not all(finished):
-                    with contextlib.suppress(Exception):
-                        client.cancel(futures)
                 with contextlib.suppress(Exception):
                     client.close()
             if cluster is not None:
                 with contextlib.suppress(Exception):
                     cluster.close()
+
+
+def _run_rounds(pool, fn: Callable, tasks: Sequence, progress: bool | str = True, desc: str = "") -> list:
+    """One round of :func:`task_pool`: in this process (``pool`` None) or on its client."""
+    n = len(tasks)
+    bar = _Progress(n, desc, progress)
+    out, finished = [None] * n, [False] * n
+    interrupted = False
+    try:
+        if pool is None:
+            for i, t in enumerate(tasks):
+                out[i] = fn(t)
+                finished[i] = True
+                bar.update()
+            return out
+        return _run_on_client(*pool, fn, tasks, out, finished, bar)
+    except KeyboardInterrupt:
+        interrupted = True
+        raise Interrupted(out, finished) from None
+    finally:
+        bar.close(interrupted)
+
+
+def _run_on_client(client, as_completed, fn, tasks, out, finished, bar) -> list:
+    """:func:`run_tasks` on a Dask client, filling ``out`` and ``finished`` as the tasks complete;
+    the unfinished tasks are cancelled when it does not complete (on a shared scheduler they would
+    run on)."""
+    futures = client.map(fn, list(tasks), pure=False)
+    index = {f.key: i for i, f in enumerate(futures)}
+    try:
+        for future in as_completed(futures):
+            i = index[future.key]
+            out[i] = future.result()
+            finished[i] = True
+            bar.update()
+    except KeyboardInterrupt:
+        # the tasks that finished between the last result taken and the Ctrl-C count too
+        with _sigint_ignored():
+            for i, f in enumerate(futures):
+                if not finished[i] and f.status == "finished":
+                    with contextlib.suppress(Exception):
+                        out[i] = f.result(timeout=CONNECT_TIMEOUT)
+                        finished[i] = True
+        raise
+    finally:
+        if not all(finished):
+            with _sigint_ignored(), _quiet(), contextlib.suppress(Exception):
+                client.cancel(futures)
+    return out
