@@ -226,6 +226,58 @@ def _held(default, help_):
 
 
 @dataclass(frozen=True)
+class FlightEstimator:
+    """How the closed loop's filter time-updates, and what it is told of the throw's drag."""
+
+    name: str
+    summary: str = ""   #: one line for the docs
+
+
+#: name -> FlightEstimator (``[estimator] method``); each is implemented under the same name in
+#: bat_opt.sim.estimation.TIME_UPDATES (tests/test_strategies.py checks that every name has one)
+ESTIMATORS: Registry = Registry("flight estimator")
+ESTIMATORS.register("ekf", FlightEstimator("ekf", "extended Kalman filter: the RK4 map's exact Jacobian carries "
+                                                  "the covariance"))
+ESTIMATORS.register("ukf", FlightEstimator("ukf", "unscented Kalman filter: 2n + 1 sigma points through the RK4 map"))
+ESTIMATORS.register("mhe", FlightEstimator("mhe", "moving-horizon estimator: Gauss-Newton over the last 20 frames, "
+                                                  "the extended filter's estimate as its arrival cost"))
+
+#: the prior standard deviation of a throw's drag factor C_d / C_d,nominal: the documented drag
+#: coefficients are good to about +-30 % for a plate flying edge-on and a few per cent for a smooth
+#: sphere (bat_opt.model.drag); a real ball's seam, fuzz and spin, and a thrown object's attitude,
+#: widen that. 0.3 covers both without being told the world's spread.
+DRAG_FACTOR_STD = 0.3
+MAX_DRAG_FACTOR_STD = 2.0
+#: the timing offset's prior standard deviation [s]: a camera pipeline's latency (exposure, transfer,
+#: detection) is one to a few frames at 150 fps, a joint controller's delay a few 2 ms cycles; 20 ms
+#: covers three frames and more without being told the world's
+TIMING_STD = 0.02
+MAX_TIMING_OFFSET = 0.2
+
+
+@dataclass(frozen=True)
+class Estimator:
+    """What the closed loop's flight filter assumes (its prior on the throw, its time update)."""
+
+    method: str = key("ekf", kind="str", choices=ESTIMATORS,
+                      help='the flight filter: "ekf" (the RK4 map\'s exact Jacobian) | "ukf" (sigma points) | "mhe" '
+                           '(a moving horizon of 20 frames)')
+    drag_factor_std: float = key(DRAG_FACTOR_STD, kind="float", lo=0.0, limit=MAX_DRAG_FACTOR_STD,
+                                 help="prior standard deviation of the throw's drag factor C_d / C_d,nominal, which "
+                                      "the filter estimates per throw as a state (0: the nominal drag, fixed)")
+    #: the timing offset between the camera's stamps and the command's clock (the camera's latency
+    #: plus the arm's lag), as the robot was told, and how sure it is: the prior of the run-level
+    #: calibration from observed hits (bat_opt.sim.calibration)
+    timing_offset: float = key(0.0, kind="float", unit="s", lo=0.0, hi=MAX_TIMING_OFFSET,
+                               help="a frame stamped t was taken at t - timing_offset: the prior of the calibration "
+                                    "from observed hits")
+    timing_std: float = key(TIMING_STD, kind="float", unit="s", lo=0.0, lo_open=True, hi=MAX_TIMING_OFFSET,
+                            help="the prior standard deviation of the timing offset")
+    learn_timing: bool = key(True, kind="bool",
+                             help="learn the timing offset from the impacts the camera sees (later throws use it)")
+
+
+@dataclass(frozen=True)
 class Wam:
     """How the planar joints map to the 4-DOF WAM (the mapping: bat_opt.trajectory.wam).
 
@@ -285,6 +337,8 @@ class Problem:
     #: sets it every frame with :meth:`with_uncertainty`; the defaults are documented on
     #: :class:`Uncertainty`)
     uncertainty: Uncertainty = field(default_factory=Uncertainty)
+    #: what the closed loop's filter assumes (the [estimator] table)
+    estimator: Estimator = field(default_factory=Estimator)
 
     def with_uncertainty(self, object_cov=None, arm_cov=None, object_time=None, weight=None) -> "Problem":
         """The same problem with the covariances the robust selection uses: ``object_cov`` (6 x 6)
@@ -391,6 +445,8 @@ TABLES = {
     "model": Table(keys_of(Model), "which model of the paper each part uses (docs/model.md, secs. 4-6)"),
     "planner": Table(keys_of(PlannerSettings), "how the discretised planner samples and scans (Algorithm 1)"),
     "wam": Table(keys_of(Wam), "the planar joints on the WAM: joint 2 = sign theta1 + offset, joint 4 likewise"),
+    "estimator": Table(keys_of(Estimator), "what the closed loop's flight filter assumes: its time update, its prior "
+                                           "on the throw's drag"),
 }
 _TABLES = {name: t.keys for name, t in TABLES.items()}
 _REQUIRED_TABLES = tuple(name for name, t in TABLES.items() if t.required)
@@ -638,7 +694,8 @@ def problem_from_dict(data: dict, name: str = "") -> Problem:
     planner = _build(PlannerSettings, data.get("planner", {}), "planner")
     wam = _build(Wam, data.get("wam", {}), "wam")
     given = frozenset(f"{t}.{k}" for t, table in data.items() if isinstance(table, dict) for k in table)
-    problem = Problem(obj, flight, task, arm, model, planner, name, wam, given)
+    estimator = _build(Estimator, data.get("estimator", {}), "estimator")
+    problem = Problem(obj, flight, task, arm, model, planner, name, wam, given, estimator=estimator)
     t1, t2 = task.initial_pose
     lo, hi = arm.theta1_range
     if not lo <= t1 <= hi:

@@ -23,6 +23,7 @@ from bat_opt.model import impact_models, selection as model_selection
 from bat_opt.model.impact_models import rigid
 from bat_opt.model.swing import SWING_MODELS
 from bat_opt.sim import MODES as LOOP_MODES
+from bat_opt.problem import ESTIMATORS
 from bat_opt.problem import POLICIES, ProblemError, default_problem, problem_from_dict
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -102,6 +103,22 @@ def test_every_arm_truth_a_problem_may_name_has_an_implementation():
         ARM_TRUTHS.lookup("gazebo")
 
 
+def test_every_flight_estimator_a_problem_may_name_has_a_time_update():
+    """[estimator] method's names are declared by the problem's schema (bat_opt.problem.ESTIMATORS)
+    and implemented by the filter (bat_opt.sim.estimation.TIME_UPDATES); each has one, and the
+    filter refuses another, naming the field. Bug caught: a method a problem file may name whose
+    filter fails at the first frame, or one implemented but never selectable."""
+    from bat_opt.problem import ESTIMATORS
+    from bat_opt.sim.estimation import FILTERS, TIME_UPDATES, EKFConfig, EstimationError, flight_filter
+    from bat_opt.sim.mhe import FlightMHE
+
+    assert list(ESTIMATORS) == list(TIME_UPDATES) == list(FILTERS) and set(ESTIMATORS) == {"ekf", "ukf", "mhe"}
+    assert type(flight_filter(EKFConfig(drag=0.1, method="mhe"))) is FlightMHE
+    assert flight_filter(EKFConfig(drag=0.1, method="ukf"))._time_update is TIME_UPDATES["ukf"]
+    with pytest.raises(EstimationError, match="EKFConfig.method = 'pf'"):
+        EKFConfig(drag=0.1, method="pf")
+
+
 def test_every_selection_has_a_discretised_search():
     """Bug caught: a selection the NLPs know and the discretised planner does not."""
     assert set(model_selection.SELECTIONS) == set(cand_selection.SEARCHES)
@@ -117,11 +134,11 @@ def test_the_selections_scores_are_what_their_docs_say():
 
 def test_no_name_of_a_strategy_is_compared_as_a_string_outside_its_registry():
     """The count the issue asks to be zero: comparisons (==, !=, in) of an impact, energy, swing
-    model, selection, scan policy or closed-loop mode name, or the `friction > 0` test, anywhere in bat_opt or
+    model, selection, scan policy, closed-loop mode or flight estimator name, or the `friction > 0` test, anywhere in bat_opt or
     formulations outside the registries. Bug caught: a new branch on a name that a registered
     strategy would not reach (as Problem.swing_eps once tested model.swing == "jerk-limited")."""
     names = set(impact_models.IMPACT_MODELS) | set(arm_model.ENERGY_MODELS) | set(model_selection.SELECTIONS) \
-        | set(impact_models.CONTACT_LAWS) | set(SWING_MODELS) | set(POLICIES) | set(LOOP_MODES)
+        | set(impact_models.CONTACT_LAWS) | set(SWING_MODELS) | set(POLICIES) | set(LOOP_MODES) | set(ESTIMATORS)
     registries = {"bat_opt/model/impact_models", "bat_opt/model/selection.py"}
     found = []
     for path in sorted((ROOT / "bat_opt").rglob("*.py")) + sorted((ROOT / "formulations").rglob("*.py")):

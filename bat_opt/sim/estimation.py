@@ -47,6 +47,7 @@ on scalar components (small numpy arrays would cost more than the arithmetic). T
 
 from __future__ import annotations
 
+import cmath
 import enum
 import functools
 import math
@@ -58,6 +59,7 @@ from typing import NamedTuple
 import numpy as np
 
 from bat_opt.errors import BatOptError
+from bat_opt.registry import Registry
 from bat_opt.model.constants import GRAVITY
 from bat_opt.model.drag import drag_acceleration, drag_for, drag_k, matmul2 as _mm, rk4_step
 
@@ -100,6 +102,57 @@ def flight_step(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.
         B = (B[0] + BsC[0], B[1] + BsC[1], B[2] + BsC[2], B[3] + BsC[3])
         C = _mm(Cs, C)
     return np.array([*u, angle + omega * dt, omega]), _phi(B, C, dt)
+
+
+#: the complex step of :func:`flight_step_drag_factor`'s derivative in the drag factor: the
+#: derivative is Im f(x + i h) / h, exact to round-off for any h far below 1 (no difference is taken)
+COMPLEX_STEP = 1e-30
+
+
+def flight_step_drag_factor(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.02):
+    """:func:`flight_step` of the state augmented with the throw's drag factor f, s = (x, y, vx,
+    vy, angle, omega, f), whose drag constant is k f (f constant): the map (7,) -> (7,) and its
+    exact Jacobian (7, 7).
+
+    The columns in the position and velocity are :func:`flight_step`'s (the RK4 map's chain rule at
+    k f); the column in f is the complex-step derivative of the same RK4 steps in f (the model is
+    analytic in f and the velocity: ``cmath.sqrt`` continues |v|), exact to round-off."""
+    x, y, vx, vy, angle, omega, f = s.tolist() if isinstance(s, np.ndarray) else s
+    n = max(1, math.ceil(abs(dt) / max_step - SAME_TIME_TOL))
+    h = dt / n
+    u, F = (x, y, vx, vy), np.eye(7)
+    for _ in range(n):
+        u_c, _ = rk4_step(*u, h, k * complex(f, COMPLEX_STEP), g, cmath.sqrt, False)
+        u, (B, C) = rk4_step(*u, h, k * f, g, math.sqrt, True)
+        Fs = np.eye(7)
+        Fs[:6, :6] = _phi(B, C, h)
+        Fs[:4, 6] = [c.imag / COMPLEX_STEP for c in u_c]
+        F = Fs @ F
+    return np.array([*u, angle + omega * dt, omega, f]), F
+
+
+def flight_step_sigma(X: np.ndarray, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.02) -> np.ndarray:
+    """The filter's map s(t) -> s(t + dt) of many states at once, rows of X (m, 6) or, augmented with
+    the drag factor, (m, 7) (drag constant k f): the unscented filter's sigma points. The same RK4
+    steps as :func:`flight_step` (``rk4_step`` on arrays)."""
+    n = max(1, math.ceil(abs(dt) / max_step - SAME_TIME_TOL))
+    h = dt / n
+    kk = k * X[:, 6] if X.shape[1] > 6 else k
+    u = (X[:, 0], X[:, 1], X[:, 2], X[:, 3])
+    for _ in range(n):
+        u, _ = rk4_step(*u, h, kk, g, np.sqrt, False)
+    out = X.copy()
+    out[:, 0], out[:, 1], out[:, 2], out[:, 3] = u
+    out[:, 4] = X[:, 4] + X[:, 5] * dt
+    return out
+
+
+#: the unscented transform's spread: sigma points at +-sqrt(n + lambda) times the columns of the
+#: covariance's Cholesky factor, weights lambda / (n + lambda) (the mean) and 1 / (2 (n + lambda)).
+#: lambda > 0 keeps every weight positive, so the predicted covariance is positive semi-definite
+#: by construction; for the filter's nearly linear 6.7 ms steps the choice moves the prediction
+#: by far less than the camera's noise.
+UKF_LAMBDA = 2.0
 
 
 def _phi(B, C, dt) -> np.ndarray:
@@ -195,6 +248,13 @@ class EKFConfig:
     reinit_after: int = 4           #: consecutive rejected frames that mean the track is lost
     gate_probability: float = 0.999  #: NIS gate and fit test: chi-square quantile
     max_step: float = 0.02          #: longest RK4 step [s] (2e-8 m off the truth after 0.5 s)
+    #: prior standard deviation of the throw's drag factor f (drag constant ``drag`` x f), which the
+    #: filter then carries as a seventh state; 0: f = 1, the six-state filter
+    drag_factor_std: float = 0.0
+    #: white-noise density of the drag factor [1/s]: f is constant over a throw, and this only keeps
+    #: its variance from collapsing to round-off (std grows by sqrt(q T): 0.5 % over 0.3 s)
+    q_drag: float = 1e-4
+    method: str = "ekf"             #: the time update: a name of :data:`TIME_UPDATES` ("ekf", "ukf")
 
     @classmethod
     def for_problem(cls, problem, camera=None, drag="object", **overrides) -> "EKFConfig":
@@ -204,12 +264,15 @@ class EKFConfig:
         :func:`bat_opt.model.drag.drag_for` (``drag`` = "object"), a
         :class:`~bat_opt.model.drag.Drag` or None), the problem's gravity, the camera's sigmas;
         the angle of a shape whose orientation cannot be observed (a disc: its contacts do not
-        depend on it; Sec. V ignored the ball's) is not measured. ``overrides`` replace any
-        field."""
+        depend on it; Sec. V ignored the ball's) is not measured; the problem's ``[estimator]``
+        gives the time update and the drag factor's prior (none without drag). ``overrides``
+        replace any field."""
         obj = problem.object
         d = drag_for(obj.shape, obj.mass) if isinstance(drag, str) and drag == "object" else drag
-        fields = dict(drag=drag_k(d, obj.mass), g=problem.model.gravity,
-                      measure_angle=obj.shape.orientation_observable)
+        k = drag_k(d, obj.mass)
+        est = problem.estimator
+        fields = dict(drag=k, g=problem.model.gravity, measure_angle=obj.shape.orientation_observable,
+                      drag_factor_std=est.drag_factor_std if k > 0 else 0.0, method=est.method)
         if camera is not None:
             fields.update(sigma_position=camera.sigma_position, sigma_angle=camera.sigma_angle)
         fields.update(overrides)
@@ -219,7 +282,7 @@ class EKFConfig:
         def need(name, ok, want):
             if not ok:
                 raise EstimationError(f"EKFConfig.{name} = {getattr(self, name)!r}: must be {want}")
-        for name in ("drag", "sigma_position", "sigma_angle", "q_accel", "q_alpha"):
+        for name in ("drag", "sigma_position", "sigma_angle", "q_accel", "q_alpha", "drag_factor_std", "q_drag"):
             v = getattr(self, name)
             need(name, math.isfinite(v) and v >= 0.0, ">= 0 and finite")
         need("g", math.isfinite(self.g), "finite")
@@ -229,6 +292,12 @@ class EKFConfig:
              "an integer >= 3")
         need("gate_probability", 0.5 < self.gate_probability < 1.0, "in (0.5, 1)")
         need("max_step", math.isfinite(self.max_step) and self.max_step > 0.0, "> 0 s and finite")
+        need("method", self.method in TIME_UPDATES, f"one of {', '.join(TIME_UPDATES)}")
+
+    @property
+    def states(self) -> int:
+        """6 (x, y, vx, vy, angle, omega), or 7 with the drag factor f estimated."""
+        return 7 if self.drag_factor_std > 0.0 else 6
 
 
 @dataclass(frozen=True)
@@ -321,11 +390,14 @@ class FlightEKF:
         self.config = config
         c = config
         sp2 = max(c.sigma_position, SIGMA_POSITION_FLOOR) ** 2
-        self._r = np.array([sp2, sp2, 0.0, 0.0, max(c.sigma_angle, SIGMA_ANGLE_FLOOR) ** 2, 0.0])
+        self._n = n = c.states
+        self._r = np.zeros(n)
+        self._r[[0, 1, 4]] = sp2, sp2, max(c.sigma_angle, SIGMA_ANGLE_FLOOR) ** 2
         self._gate = {m: chi2_quantile(c.gate_probability, m) for m in (1, 2, 3)}
-        self._I = np.eye(6)
+        self._I = np.eye(n)
         self._q_dt, self._q = math.nan, None
         self._q_max_step = process_noise(c.max_step, c.q_accel, c.q_alpha)
+        self._time_update = TIME_UPDATES.lookup(c.method)
         self.reinitialisations = 0  #: how often divergence handling re-initialised the filter
         self.reset()
 
@@ -352,25 +424,40 @@ class FlightEKF:
 
     @property
     def mean(self) -> np.ndarray:
-        """A copy of the current state estimate (x, y, vx, vy, angle, omega), shape (6,)
-        [m, m, m/s, m/s, rad, rad/s], at time :attr:`t`; the angle unwrapped. Raises
+        """A copy of the current estimate of the flight state (x, y, vx, vy, angle, omega), shape
+        (6,) [m, m, m/s, m/s, rad, rad/s], at time :attr:`t`; the angle unwrapped. Raises
         EstimationError before initialisation."""
         self._need_init("mean")
-        return self._s.copy()
+        return self._s[:6].copy()
 
     @property
     def covariance(self) -> np.ndarray:
-        """A copy of the current state covariance P, shape (6, 6), in the squared units of
-        :attr:`mean`. Raises EstimationError before initialisation."""
+        """A copy of the flight state's covariance, shape (6, 6), in the squared units of
+        :attr:`mean` (with the drag factor estimated: the marginal, its uncertainty integrated
+        out). Raises EstimationError before initialisation."""
         self._need_init("covariance")
-        return self._P.copy()
+        return self._P[:6, :6].copy()
 
     @property
     def std(self) -> np.ndarray:
         """Standard deviations of (x, y, vx, vy, angle, omega), sqrt(diag P), shape (6,)
         [m, m, m/s, m/s, rad, rad/s]."""
         self._need_init("std")
-        return np.sqrt(np.diag(self._P))
+        return np.sqrt(np.diag(self._P))[:6]
+
+    @property
+    def drag_factor(self) -> tuple[float, float]:
+        """The throw's drag factor f (drag constant = config.drag x f) and its standard deviation:
+        the estimate with ``drag_factor_std`` > 0, else (1, 0), the nominal drag."""
+        self._need_init("drag_factor")
+        if self._n == 6:
+            return 1.0, 0.0
+        return float(self._s[6]), float(math.sqrt(self._P[6, 6]))
+
+    @property
+    def drag(self) -> float:
+        """The drag constant of the current estimate, config.drag x f [1/m]."""
+        return self.config.drag * self.drag_factor[0]
 
     def _need_init(self, what):
         if self._s is None:
@@ -451,16 +538,23 @@ class FlightEKF:
 
     def _propagate(self, t: float) -> None:
         dt = t - self._t
-        c = self.config
-        self._s, F = flight_step(self._s, dt, c.drag, c.g, c.max_step)
-        P = F @ self._P @ F.T + self._Q(dt)
-        self._P = 0.5 * (P + P.T)
+        self._s, self._P = self._time_update(self, self._s, self._P, dt)
         self._t = t
 
     def _Q(self, dt: float) -> np.ndarray:
         if dt != self._q_dt:                  # frames mostly come at one interval: cache its Q
-            self._q_dt, self._q = dt, process_noise(dt, self.config.q_accel, self.config.q_alpha)
+            self._q_dt, self._q = dt, self._process_noise(dt)
         return self._q
+
+    def _process_noise(self, dt: float) -> np.ndarray:
+        c = self.config
+        Q = process_noise(dt, c.q_accel, c.q_alpha)
+        if self._n == 6:
+            return Q
+        Qa = np.zeros((7, 7))
+        Qa[:6, :6] = Q
+        Qa[6, 6] = c.q_drag * abs(dt)
+        return Qa
 
     def _update(self, t, zx, zy, za, pos_ok, ang_ok):
         s, P = self._s, self._P
@@ -515,6 +609,10 @@ class FlightEKF:
         t, s, P, chi2, dof = fit
         if dof > 0 and chi2 > chi2_quantile(self.config.gate_probability, dof):
             return False
+        if self._n == 7:                      # the drag factor from its prior: the fit's window is
+            s = np.append(s, 1.0)             # too short to tell it (its drag moves 4 frames ~5e-5 m)
+            P = np.pad(P, ((0, 1), (0, 1)))
+            P[6, 6] = self.config.drag_factor_std ** 2
         self._t, self._s, self._P = t, s, P
         self._streak.clear()
         return True
@@ -541,6 +639,8 @@ class FlightEKF:
             raise EstimationError(f"FlightEKF.predict: t_future = {float(times.min())!r}: must be "
                                   f">= the filter's time {self._t!r} s (no smoothing)")
         tau = np.maximum(tau, 0.0)
+        if self._n == 7 or self._time_update is not _ekf_update:
+            return self._predict_stepwise(tau, scalar, covariance)
         c = self.config
         H = c.max_step
         j = np.floor(tau / H).astype(int)
@@ -581,6 +681,78 @@ class FlightEKF:
                 Qh[:, p, p], Qh[:, p, v], Qh[:, v, p], Qh[:, v, v] = q * a, q * b, q * b, q * h
             cov = F @ P0 @ F.transpose(0, 2, 1) + Qh
         return Prediction(mean, cov)
+
+
+    def _predict_stepwise(self, tau, scalar, covariance) -> Prediction:
+        """:meth:`predict` by the filter's own time update (any method, any state), from the
+        current estimate to each time in increasing order: the marginals of the flight state."""
+        order = np.argsort(tau, kind="stable")
+        mean = np.empty((len(tau), 6))
+        cov = np.empty((len(tau), 6, 6)) if covariance else None
+        s, P, t_prev = self._s, self._P, 0.0
+        for i in order:
+            if tau[i] > t_prev:
+                s, P = self._time_update(self, s, P, tau[i] - t_prev)
+                t_prev = tau[i]
+            mean[i] = s[:6]
+            if covariance:
+                cov[i] = P[:6, :6]
+        if scalar:
+            return Prediction(mean[0], cov[0] if covariance else None)
+        return Prediction(mean, cov)
+
+
+def _ekf_update(f: FlightEKF, s, P, dt):
+    """The extended filter's time update: the RK4 map and its exact Jacobian F, P -> F P F^T + Q."""
+    c = f.config
+    if len(s) == 6:
+        s, F = flight_step(s, dt, c.drag, c.g, c.max_step)
+    else:
+        s, F = flight_step_drag_factor(s, dt, c.drag, c.g, c.max_step)
+    P = F @ P @ F.T + f._Q(dt)
+    return s, 0.5 * (P + P.T)
+
+
+def _ukf_update(f: FlightEKF, s, P, dt):
+    """The unscented filter's time update: 2n + 1 sigma points of (s, P) (:data:`UKF_LAMBDA`)
+    through the RK4 map (:func:`flight_step_sigma`), their weighted mean and covariance, plus Q.
+    The measurement update is the filters' common one: the camera measures state components, a
+    linear measurement, for which the unscented update is the Kalman update."""
+    c = f.config
+    n = len(s)
+    L = np.linalg.cholesky(P) * math.sqrt(n + UKF_LAMBDA)
+    X = np.vstack([s, s + L.T, s - L.T])
+    Y = flight_step_sigma(X, dt, c.drag, c.g, c.max_step)
+    w0, wi = UKF_LAMBDA / (n + UKF_LAMBDA), 0.5 / (n + UKF_LAMBDA)
+    mean = w0 * Y[0] + wi * Y[1:].sum(axis=0)
+    D = Y - mean
+    P = w0 * np.outer(D[0], D[0]) + wi * D[1:].T @ D[1:] + f._Q(dt)
+    return mean, 0.5 * (P + P.T)
+
+
+def _moving_horizon(config: EKFConfig) -> FlightEKF:
+    from bat_opt.sim.mhe import FlightMHE     # a layer above this one: it is a FlightEKF
+
+    return FlightMHE(config)
+
+
+#: the filters' time updates by ``[estimator] method`` (the names: bat_opt.problem.ESTIMATORS); the
+#: moving-horizon estimator's prior between frames is the extended filter's
+TIME_UPDATES: Registry = Registry("flight estimator")
+TIME_UPDATES.register("ekf", _ekf_update)
+TIME_UPDATES.register("ukf", _ukf_update)
+TIME_UPDATES.register("mhe", _ekf_update)
+#: the filter each method runs (:func:`flight_filter`)
+FILTERS: Registry = Registry("flight estimator")
+FILTERS.register("ekf", FlightEKF)
+FILTERS.register("ukf", FlightEKF)
+FILTERS.register("mhe", _moving_horizon)
+
+
+def flight_filter(config: EKFConfig) -> FlightEKF:
+    """The filter of ``config.method``: a :class:`FlightEKF` with its time update, or the
+    moving-horizon estimator (bat_opt.sim.mhe.FlightMHE, window 20)."""
+    return FILTERS.lookup(config.method)(config)
 
 
 _DEFAULT_THRESHOLD = ConvergenceThreshold()

@@ -520,3 +520,151 @@ def test_convergence_takes_the_worst_direction_and_compares_stds_with_stds():
     P[5, 5] = 0.08
     ekf._P = P                                        # noqa: SLF001
     assert ekf.converged()
+
+
+# --- the throw's drag factor as a state (issue 21): ekf and ukf time updates ---------------------
+
+def _flow(state4, dt, k, g=W.GRAVITY):
+    """(x, y, vx, vy) after dt [s] of the drag flight with constant k, by solve_ivp (DOP853,
+    rtol 1e-12), written here from the equations: the reference the filter's RK4 is not."""
+    from scipy.integrate import solve_ivp
+
+    def rhs(_, y):
+        s = math.hypot(y[2], y[3])
+        return [y[2], y[3], -k * s * y[2], -g - k * s * y[3]]
+
+    return solve_ivp(rhs, (0.0, dt), list(state4), method="DOP853", rtol=1e-12, atol=1e-13).y[:, -1]
+
+
+@pytest.mark.parametrize("dt", [DT, 0.05])
+def test_drag_factor_column_of_the_jacobian_is_the_flows_derivative(dt):
+    """The seventh column of the augmented map's Jacobian, d(x, y, vx, vy)/df, against central
+    differences in f of the exact flow (solve_ivp, not the RK4): they agree to RK4's O(h^4)
+    truncation and the differences' O(eps^2), 1e-7 here. Bug caught: a flipped sign of the drag
+    factor's column (the filter would move f the wrong way on every residual), the column of k
+    instead of f (a factor k = 0.132 off), a column that forgets the substeps' chain rule (dt = 0.05
+    takes 3 substeps)."""
+    from bat_opt.sim.estimation import flight_step_drag_factor
+
+    s = np.array([*THROW, 1.2])
+    _, F = flight_step_drag_factor(s, dt, K_BALL)
+    eps = 1e-4
+    ref = (_flow(THROW[:4], dt, K_BALL * (1.2 + eps)) - _flow(THROW[:4], dt, K_BALL * (1.2 - eps))) / (2 * eps)
+    assert np.max(np.abs(F[:4, 6] - ref)) < 1e-7
+    assert abs(F[2, 6]) > 1e-3                        # the column is not trivially small
+    assert np.array_equal(F[:6, :6] != 0, flight_step(np.array(THROW), dt, K_BALL * 1.2)[1] != 0)
+    assert F[6, 6] == 1.0 and not F[6, :6].any()
+
+
+def _drag_filter(method, std=0.3, camera=NOISY, **kw):
+    return FlightEKF(EKFConfig(drag=K_BALL, sigma_position=camera.sigma_position, sigma_angle=camera.sigma_angle,
+                               drag_factor_std=std, method=method, **kw))
+
+
+@pytest.mark.parametrize("method", ["ekf", "ukf"])
+def test_the_drag_factor_converges_on_flights_with_a_known_factor(method):
+    """Flights whose drag constant is 0.75, 1 and 1.25 times the nominal, integrated by solve_ivp
+    (the world's DragFlight), seen by the noisy camera for 0.5 s: the filter, told the nominal drag
+    and a prior std of 0.3, ends within 3 of its own standard deviations of the true factor on each
+    of 8 throws a factor, its std below 0.05. With the process noise the truth has (none: q_accel
+    1e-9), the normalised errors' mean square (NEES, 24 throws) lies within the chi-square(24)
+    99.8 % interval divided by 24; with the default q_accel, which stands for unmodelled forces, it
+    is below the upper end (conservative, never over-confident). Bug caught: a drag factor that does
+    not enter the model (it would stay at 1 +- 0.3), a covariance that claims more certainty than
+    the data give (NEES far above 1), an unscented update with wrong weights."""
+    rng = np.random.default_rng(21)
+    z2 = {"matched": [], "default": []}
+    for factor in (0.75, 1.0, 1.25):
+        for state in random_throws(rng, 8):
+            truth = W.DragFlight(state, M_BALL, W.Drag.sphere(0.02, cd=W.SPHERE_CD * factor))
+            frames = NOISY.frames(truth, 0.0, 0.5, rng)
+            for name, kw in (("matched", {"q_accel": 1e-9}), ("default", {})):
+                ekf = _drag_filter(method, **kw)
+                run(ekf, frames)
+                f, sd = ekf.drag_factor
+                assert abs(f - factor) < 3 * sd and sd < 0.05, (name, factor, f, sd)
+                z2[name].append(((f - factor) / sd) ** 2)
+    n = len(z2["matched"])
+    assert chi2.ppf(0.001, n) / n < np.mean(z2["matched"]) < chi2.ppf(0.999, n) / n
+    assert np.mean(z2["default"]) < chi2.ppf(0.999, n) / n
+
+
+def test_ekf_and_ukf_time_updates_agree_on_a_short_step():
+    """On a covariance small enough that the map's second-order terms vanish (standard deviations of
+    microns and microradians), the unscented transform and the linearised one agree: the means to
+    1e-9 (their difference is second order in the spread), the covariances to 1e-6 of their
+    entries' scale. Bug caught:
+    sigma points scaled by n instead of sqrt(n + lambda), weights that do not sum to 1 (the mean
+    drifts), the centre point left out of the covariance."""
+    from bat_opt.sim.estimation import TIME_UPDATES
+
+    rng = np.random.default_rng(3)
+    A = rng.normal(size=(7, 7))
+    D = np.diag(np.array([2e-3, 2e-3, 2e-2, 2e-2, 2e-2, 0.3, 0.1]) * 1e-3)   # small: second order negligible
+    P = D @ (A @ A.T / 7 + 0.1 * np.eye(7)) @ D
+    s = np.array([*THROW, 1.1])
+    f = _drag_filter("ekf")
+    se, Pe = TIME_UPDATES["ekf"](f, s, P, DT)
+    su, Pu = TIME_UPDATES["ukf"](f, s, P, DT)
+    assert np.max(np.abs(se - su)) < 1e-9
+    scale = np.sqrt(np.outer(np.diag(Pe), np.diag(Pe)))
+    assert np.max(np.abs(Pe - Pu) / scale) < 1e-6
+
+
+def test_without_a_drag_factor_prior_the_filter_is_the_six_state_one():
+    """drag_factor_std = 0 is the six-state filter of the tests above, bit for bit. Bug caught: the
+    seventh state leaking into the default path, or a nominal filter that still rescales k."""
+    rng = np.random.default_rng(5)
+    frames = NOISY.frames(flight(), 0.0, 0.4, rng)
+    a, b = noisy_filter(), _drag_filter("ekf", std=0.0)
+    run(a, frames), run(b, frames)
+    assert np.array_equal(a.mean, b.mean) and np.array_equal(a.covariance, b.covariance)
+    assert b.drag_factor == (1.0, 0.0) and b.drag == K_BALL
+
+
+@pytest.mark.parametrize("method", ["ekf", "ukf"])
+def test_predicted_covariance_carries_the_drag_factors_uncertainty(method):
+    """The predicted position covariance 0.4 s ahead, without process noise, against the sample
+    covariance of 4000 states drawn from the filter's (7-state) estimate and each flown by
+    solve_ivp-free RK4 written here (1 ms steps, k f of its own draw): they agree to the sampling
+    error (7 % on a variance at n = 4000, 3 sigma), and the drag factor's share is not negligible
+    (the marginal 6-state covariance flown alone is off by more). Bug caught: a prediction that
+    flies the marginal covariance and drops f's correlation with the flight (robust selection
+    would see too small a spread at the hit)."""
+    rng = np.random.default_rng(8)
+    ekf = FlightEKF(EKFConfig(drag=K_BALL, sigma_position=NOISY.sigma_position, sigma_angle=NOISY.sigma_angle,
+                              drag_factor_std=0.3, method=method, q_accel=0.0, q_alpha=0.0, q_drag=0.0))
+    run(ekf, NOISY.frames(flight(), 0.0, 0.12, rng))
+    s, P = ekf._s.copy(), ekf._P.copy()
+    X = rng.multivariate_normal(s, P, size=4000)
+    h, n = 1e-3, 400
+    x, y, vx, vy, f = X[:, 0], X[:, 1], X[:, 2], X[:, 3], X[:, 6]
+
+    def acc(vx, vy):
+        sp = np.hypot(vx, vy)
+        return -K_BALL * f * sp * vx, -W.GRAVITY - K_BALL * f * sp * vy
+
+    for _ in range(n):                                     # RK4, written here
+        a1 = acc(vx, vy)
+        v2 = (vx + h / 2 * a1[0], vy + h / 2 * a1[1]); a2 = acc(*v2)
+        v3 = (vx + h / 2 * a2[0], vy + h / 2 * a2[1]); a3 = acc(*v3)
+        v4 = (vx + h * a3[0], vy + h * a3[1]); a4 = acc(*v4)
+        x = x + h / 6 * (vx + 2 * v2[0] + 2 * v3[0] + v4[0])
+        y = y + h / 6 * (vy + 2 * v2[1] + 2 * v3[1] + v4[1])
+        vx, vy = vx + h / 6 * (a1[0] + 2 * a2[0] + 2 * a3[0] + a4[0]), vy + h / 6 * (a1[1] + 2 * a2[1] + 2 * a3[1] + a4[1])
+    sample = np.cov(np.stack([x, y]))
+    pred = ekf.predict(ekf.t + n * h).covariance[:2, :2]
+    assert np.all(np.abs(np.diag(pred) / np.diag(sample) - 1.0) < 0.07), (np.diag(pred), np.diag(sample))
+    nominal = FlightEKF(EKFConfig(drag=K_BALL * s[6], q_accel=0.0, q_alpha=0.0))
+    nominal._s, nominal._P, nominal._t = s[:6].copy(), P[:6, :6].copy(), ekf.t
+    without = nominal.predict(ekf.t + n * h).covariance[:2, :2]
+    assert np.max(np.diag(sample) / np.diag(without)) > 1.3
+
+
+@pytest.mark.parametrize("field, value, message", [
+    ("method", "pf", r"EKFConfig.method = 'pf': must be one of ekf, ukf, mhe"),
+    ("drag_factor_std", -0.1, r"EKFConfig.drag_factor_std = -0.1: must be >= 0"),
+])
+def test_drag_factor_config_errors_name_the_field(field, value, message):
+    with pytest.raises(EstimationError, match=message):
+        EKFConfig(drag=K_BALL, **{field: value})
