@@ -82,7 +82,7 @@ def check_scheduler(scheduler: str) -> str | None:
     return None
 
 
-class _Progress:
+class Progress:
     """A tqdm bar on a terminal (``progress`` True or :data:`PROGRESS_ALWAYS`); without a terminal,
     nothing, or with :data:`PROGRESS_ALWAYS` a plain line every :data:`PROGRESS_INTERVAL` seconds
     and one at the end (a log has no use for a carriage-return bar)."""
@@ -219,7 +219,7 @@ def task_pool(scheduler: str = SCHEDULER_LOCAL, workers: int = 1):
 def _run_rounds(pool, fn: Callable, tasks: Sequence, progress: bool | str = True, desc: str = "") -> list:
     """One round of :func:`task_pool`: in this process (``pool`` None) or on its client."""
     n = len(tasks)
-    bar = _Progress(n, desc, progress)
+    bar = Progress(n, desc, progress)
     out, finished = [None] * n, [False] * n
     interrupted = False
     try:

@@ -1,18 +1,28 @@
-"""Issue 12's evidence from one seeded script (docs/truth.md): the closed loop on the paper's ball
-(examples/fig8a_pingpong.toml) and hexagon (examples/fig8b_hexagon.toml) under the ideal and the
-realistic truth (the MuJoCo arm, the flight and camera errors of each problem's [sim] table).
+"""Issues 12 and 21's evidence from one seeded script (docs/truth.md, docs/closed-loop.md): the closed
+loop on the paper's ball (examples/fig8a_pingpong.toml) and hexagon (examples/fig8b_hexagon.toml)
+under the ideal and the realistic truth (the MuJoCo arm, the flight and camera errors of the
+default world, bat_opt.sim.worlds), the loop learning as it does by default (the throw's drag
+factor in the filter, the timing offset from observed hits) or "fixed" (the loop before issue 21).
 
     python benchmarks/truth_table.py [--throws 500] [--sens-throws 100] [--seed 0] [--workers 2]
-                                     [--parts table,robust,sensitivity] [--cache FILE] [--figure FILE]
+                                     [--parts table,learning,worlds,robust,timing,sensitivity]
+                                     [--rows ideal:learning,realistic:learning,realistic:fixed]
+                                     [--world-throws 150] [--scales 0,0.5,1,2] [--cache FILE]
+                                     [--figure FILE] [--learning-figure FILE]
 
 Parts, each on the same seeded throws (so the same throws, calibration draw, drag factors and
 jitter under every configuration: common random numbers):
 
-* ``table``: Table II for both objects, plan-once and replan, under ``ideal`` and ``realistic``,
-  min-energy selection: the counts over the planned throws (as the paper counts them) with the
-  success rate's 95 % Wilson interval, the throws without a plan, the median target error, the
-  misses by source (docs/truth.md, "Which source caused a miss") and the planning time per frame
-  (median / p95, wall time);
+* ``table``: Table II for both objects, plan-once and replan, one row per ``--rows`` entry
+  (truth:loop), min-energy selection: the counts over the planned throws (as the paper counts
+  them) with the success rate's 95 % Wilson interval, the throws without a plan, the median target
+  error, the prediction error at the hit (first and last plan), the misses by source
+  (docs/truth.md, "Which source caused a miss") and the planning time per frame (median / p95,
+  wall time);
+* ``learning``: the realistic learning runs' timing offset after 5, 10, 20 and all observed hits,
+  success before and after the 10th hit, and the learning-curve figure ``--learning-figure``;
+* ``worlds``: the ball (``--world-objects``) in two worlds with every source at another size than
+  the default world's (:data:`OTHER_WORLDS`), beside the default world, ``--world-throws`` throws;
 * ``robust``: the realistic rows again with ``[planner] selection = "robust"``, beside the
   min-energy ones: success with intervals, the paired difference over the throws both planned
   (a 95 % bootstrap interval over throws), how many hit states differ, the misses by source and
@@ -20,15 +30,16 @@ jitter under every configuration: common random numbers):
 * ``timing``: the planning time per frame of each choice, side by side in this process (replan,
   ``--timing-throws`` throws, each throw under every choice in turn): the run's own per-frame
   times come from worker processes sharing the machine;
-* ``sensitivity``: the ball, replan, realistic, each error source scaled by 0, 0.5, 1 and 2 times
-  its default with the others at their defaults (the arm: "ideal" for 0, MuJoCo for 1): a table
-  and the figure ``--figure`` (success with its interval against the scale, one line a source).
+* ``sensitivity``: the ball, replan, realistic, learning, each error source scaled by
+  ``--scales`` times its default with the others at their defaults (the arm: "ideal" for 0, MuJoCo
+  for 1): a table and the figure ``--figure`` (success with its interval against the scale, one
+  line a source).
 
 Runs are cached in ``--cache`` (JSON, keyed by configuration, throws and seed), so an
 interrupted run continues and the tables can be printed again without simulating
-(``--workers`` does not change a result: every throw has its own seed). BAT_OPT_QUICK=1 (the
-smoke test): 1 throw a run, the timing table for the ball only and without its warm-up, one
-sensitivity source at two scales, no figure unless asked.
+(``--workers`` does not change a result: the learning runs in batches of 2 throws whatever the
+workers). BAT_OPT_QUICK=1 (the smoke test): 1 throw a run, the timing table for the ball only and
+without its warm-up, one sensitivity source at two scales, no figure unless asked.
 """
 
 from __future__ import annotations
@@ -51,7 +62,7 @@ sys.path.insert(0, str(ROOT))
 from bat_opt.problem import load_problem  # noqa: E402
 from bat_opt.sim import MODES  # noqa: E402
 from bat_opt.sim import world  # noqa: E402
-from bat_opt.sim.closed_loop import (LoopSettings, miss_source, planned_text, run_throw, simulate_settings,  # noqa: E402
+from bat_opt.sim.closed_loop import (LoopSettings, miss_source, planned_text, run_throw, simulate_learning,  # noqa: E402
                                      success_text, summarize, wilson)
 from bat_opt.sim.truth import with_truth  # noqa: E402
 from bat_opt.sim.worlds import TRUTHS, Sim, World, world_for  # noqa: E402
@@ -60,7 +71,8 @@ QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
 OBJECTS = {"ball": "fig8a_pingpong.toml", "hexagon": "fig8b_hexagon.toml"}
 #: the [sim] fields that size an error source (arm is a choice, mu the truth's friction: 0 by default)
 SOURCES = [f.name for f in fields(Sim) if f.name not in ("arm", "mu")]
-SCALES = (0.0, 1.0) if QUICK else (0.0, 0.5, 1.0, 2.0)
+#: the sensitivity's scales (``--scales`` replaces them)
+SCALES = [0.0, 1.0] if QUICK else [0.0, 0.5, 1.0, 2.0]
 PAPER = {"ball": ("ping-pong ball", "20 (33.3 %)", "10 (16.7 %)", "19 (31.7 %)", "11 (18.3 %)"),
          "hexagon": ("cork hexagon", "15 (48.4 %)", "4 (12.9 %)", "8 (25.8 %)", "4 (12.9 %)")}
 
@@ -75,14 +87,21 @@ class Runs:
         self.data = json.loads(path.read_text()) if path and path.exists() else {}
 
     def get(self, obj: str, truth: str, modes, selection="min-energy", sim: dict | None = None,
-            throws: int | None = None, policy: str = "earliest", arm_std=None) -> dict:
+            throws: int | None = None, policy: str = "earliest", arm_std=None, loop: str = "learning",
+            controller: dict | None = None) -> dict:
         """{mode: run record} of the closed loop on ``obj`` under ``truth`` with ``selection``,
-        the scan ``policy``, the [sim] fields ``sim`` changed from the example's and, if given,
-        the robust cost's tracking standard deviations ``arm_std`` (theta, theta_dot)."""
+        the scan ``policy``, the [sim] and [controller] fields ``sim`` and ``controller`` changed
+        from the default world's and, if given, the robust cost's tracking standard deviations
+        ``arm_std`` (theta, theta_dot). ``loop``: "learning" (the filter estimates the throw's drag
+        factor, the run learns its timing offset from the observed hits: the problem's
+        [estimator] defaults) or "fixed" (the nominal drag, no timing learnt: the loop before)."""
         n = throws or self.throws
         choice = selection if policy == "earliest" else f"{selection}/{policy}"
         if arm_std is not None:
             choice += "/arm_std=" + ",".join(f"{v:g}" for v in arm_std)
+        choice += f"/loop={loop}"
+        if controller:
+            choice += "/controller=" + json.dumps(sorted(controller.items()))
         out, todo = {}, []
         for m in modes:
             key = json.dumps([obj, truth, m, choice, sorted((sim or {}).items()), n, self.seed])
@@ -93,30 +112,38 @@ class Runs:
         if todo:
             P = load_problem(ROOT / "examples" / OBJECTS[obj]).with_task(hit_time=None)
             P = P.with_settings(selection=selection, policy=policy)
+            if loop == "fixed":
+                P = replace(P, estimator=replace(P.estimator, drag_factor_std=0.0, learn_timing=False))
             if arm_std is not None:
                 P = P.with_uncertainty(None, np.diag(np.square(arm_std)).tolist())
             world = world_for(truth)
             if sim:
                 world = replace(world, sim=replace(world.sim, **sim))
+            if controller:
+                world = replace(world, controller=replace(world.controller, **controller))
             settings = [with_truth(LoopSettings(mode=m), world, self.seed) for m, _ in todo]
             t0 = time.perf_counter()
-            outs, _ = simulate_settings(P, n, self.seed, settings, workers=self.workers, progress=False)
+            outs, _, curves = simulate_learning(P, n, self.seed, settings, workers=self.workers, progress=False)
             wall = time.perf_counter() - t0
-            for (m, key), o in zip(todo, outs):
-                self.data[key] = out[m] = record(o, m, wall / len(todo))
+            for (m, key), o, c in zip(todo, outs, curves):
+                self.data[key] = out[m] = record(o, m, wall / len(todo), c)
             if self.path:
                 self.path.write_text(json.dumps(self.data))
         return out
 
 
-def record(outcomes, mode: str, wall: float) -> dict:
+def record(outcomes, mode: str, wall: float, curve=()) -> dict:
     """What the tables need of one run: the summary, and per throw its plan, category, miss
-    source and hit state (to pair two selections' throws)."""
+    source and hit state (to pair two selections' throws), the timing offset it planned with, its
+    own measured offset and the run's calibration after it (the learning curve)."""
+    fin = lambda v: v if math.isfinite(v) else None
     return {"summary": summarize(outcomes, mode), "wall_s": wall,
             "throws": [{"planned": bool(o.planned), "category": o.category, "source": miss_source(o),
-                        "error": o.target_error if math.isfinite(o.target_error) else None,
-                        "state": np.hstack([o.t_hit, *o.commanded]).tolist() if o.planned else None}
-                       for o in outcomes]}
+                        "error": fin(o.target_error),
+                        "state": np.hstack([o.t_hit, *o.commanded]).tolist() if o.planned else None,
+                        "offset_used": o.timing_offset, "offset_measured": fin(o.timing_measured[0]),
+                        "calibration": [c.offset, c.std] if c is not None else None}
+                       for o, c in zip(outcomes, list(curve) or [None] * len(outcomes))]}
 
 
 # --- printing --------------------------------------------------------------------------------
@@ -146,26 +173,151 @@ def time_cell(s: dict) -> str:
     return f"{p['median']:.2f} / {p['p95']:.2f} ms"
 
 
-def table(runs: Runs, objects) -> None:
+#: Table II's rows: (truth, loop); "fixed" is the loop before issue 21 (the nominal drag, no
+#: timing learnt), on the same throws
+ROWS = (("ideal", "learning"), ("realistic", "learning"), ("realistic", "fixed"))
+
+
+def table(runs: Runs, objects, rows=ROWS) -> None:
     print(f"### Table II: ideal and realistic truth ({runs.throws} throws per object, seed {runs.seed}, "
           f"discretised planner, min-energy selection)")
     print()
-    print("| object | truth | mode | missed object | missed target | close | success [95 % CI] | planned | "
-          "median error | misses by source | planning per frame, median / p95 |")
-    print("|---|---|---|---:|---:|---:|---:|---:|---:|---|---:|")
+    print("| object | truth | loop | mode | missed object | missed target | close | success [95 % CI] | planned | "
+          "median error | prediction error at hit, first / last plan (median; p95) | misses by source | "
+          "planning per frame, median / p95 |")
+    print("|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|")
     for obj in objects:
-        for truth in TRUTHS:
-            res = runs.get(obj, truth, MODES)
+        for truth, loop in rows:
+            res = runs.get(obj, truth, MODES, loop=loop)
             for mode in MODES:
                 s = res[mode]["summary"]
                 t = s["table_ii"]
                 pct = lambda c: f"{t[c]['count']} ({t[c]['percent']:.1f} %)" if s["planned"] else "0"
-                print(f"| {obj} | {truth} | {mode} | {pct('missed object')} | {pct('missed target')} | "
+                print(f"| {obj} | {truth} | {loop} | {mode} | {pct('missed object')} | {pct('missed target')} | "
                       f"{pct('close')} | {success_cell(s)} | {planned_cell(s)} | "
-                      f"{error_cell(s)} | {sources_cell(s)} | {time_cell(s)} |")
+                      f"{error_cell(s)} | {prediction_cell(s)} | {sources_cell(s)} | {time_cell(s)} |")
         name, *cells = PAPER[obj]
-        print(f"| paper, {name} (real robot) | | | {' | '.join(cells)} | | | | |")
+        print(f"| paper, {name} (real robot) | | | | {' | '.join(cells)} | | | | | |")
     print()
+
+
+def prediction_cell(s: dict) -> str:
+    pe = s.get("prediction_error_at_hit_m")
+    if not pe or not pe["first_plan"]["n"]:
+        return "none"
+    f, l = pe["first_plan"], pe["last_plan"]
+    return f"{f['median'] * 1e3:.1f} / {l['median'] * 1e3:.1f} mm; {f['p95'] * 1e3:.1f} / {l['p95'] * 1e3:.1f}"
+
+
+#: worlds the code was not tuned on: every source at another size inside its documented bounds
+#: (docs/truth.md), the controller's delay and plant too
+OTHER_WORLDS = {
+    "slow camera, heavy drag spread": ({"drag_spread": 0.35, "magnus": 1.5, "camera_latency": 2.5,
+                                        "calibration_offset": 0.003, "calibration_rotation": 0.003,
+                                        "frame_jitter": 0.0004, "drop": 0.05},
+                                       {"latency_cycles": 2, "armature": (0.2, 0.06), "damping": (2.5, 0.8)}),
+    "fast camera, light drag spread": ({"drag_spread": 0.1, "magnus": 0.5, "camera_latency": 0.5,
+                                        "calibration_offset": 0.001, "calibration_rotation": 0.001,
+                                        "frame_jitter": 0.0001, "drop": 0.01},
+                                       {"latency_cycles": 0, "armature": (0.1, 0.03), "damping": (1.0, 0.3)}),
+}
+
+
+def worlds(runs: Runs, objects, throws: int) -> None:
+    print(f"### Other worlds ({throws} throws, seed {runs.seed}, the learning loop; the default world's rows of the "
+          "same throws beside them)")
+    print()
+    print("| object | world | mode | success [95 % CI] | planned | prediction error at hit, first / last plan "
+          "(median; p95) | misses by source | timing learnt (true camera latency) |")
+    print("|---|---|---|---:|---:|---:|---|---:|")
+    for obj in objects:
+        base = runs.get(obj, "realistic", MODES, throws=throws)
+        for label, (sim, ctl) in {"default": ({}, {}), **OTHER_WORLDS}.items():
+            res = base if label == "default" else runs.get(obj, "realistic", MODES, sim=sim, controller=ctl,
+                                                           throws=throws)
+            latency = sim.get("camera_latency", Sim().camera_latency) / world.CAMERA_RATE
+            for mode in MODES:
+                s, th = res[mode]["summary"], res[mode]["throws"]
+                cal = th[-1]["calibration"]
+                learnt = f"{cal[0] * 1e3:.2f} +- {cal[1] * 1e3:.2f} ms ({latency * 1e3:.2f} ms)" if cal else "-"
+                print(f"| {obj} | {label} | {mode} | {success_cell(s)} | {planned_cell(s)} | {prediction_cell(s)} | "
+                      f"{sources_cell(s)} | {learnt} |")
+    print()
+
+
+def learning(runs: Runs, objects, figure: Path | None) -> None:
+    """The learning curve of Table II's realistic runs: the timing offset the run has learnt after
+    each throw (with its std), the offsets the throws measured, and the success of the planned
+    throws in a moving window, against the throw index."""
+    latency = Sim().camera_latency / world.CAMERA_RATE
+    print(f"### Learning from observed hits (realistic truth, {runs.throws} throws, seed {runs.seed}; the true camera "
+          f"latency {latency * 1e3:.2f} ms)")
+    print()
+    print("| object | mode | hits learnt from | offset after 5 / 10 / 20 / all hits [ms] | success, planned throws "
+          "before the 10th hit | after it |")
+    print("|---|---|---:|---:|---:|---:|")
+    curves = {}
+    for obj in objects:
+        res = runs.get(obj, "realistic", MODES)
+        for mode in MODES:
+            th = res[mode]["throws"]
+            curves[(obj, mode)] = th
+            hits, after_hits, n_hit = [], {}, 0
+            for i, t in enumerate(th):
+                if t["offset_measured"] is not None:
+                    n_hit += 1
+                    for k in (5, 10, 20):
+                        if n_hit == k:
+                            after_hits[k] = (i, t["calibration"][0])
+                hits.append(n_hit)
+            cells = " / ".join(f"{after_hits[k][1] * 1e3:.2f}" if k in after_hits else "-" for k in (5, 10, 20))
+            cells += f" / {th[-1]['calibration'][0] * 1e3:.2f}"
+            i10 = after_hits.get(10, (len(th), None))[0]
+            early = [t["category"] == "success" for t in th[:i10 + 1] if t["planned"]]
+            late = [t["category"] == "success" for t in th[i10 + 1:] if t["planned"]]
+            print(f"| {obj} | {mode} | {n_hit} | {cells} | {success_text(sum(early), len(early))} | "
+                  f"{success_text(sum(late), len(late))} |")
+    print()
+    if figure:
+        plot_learning(curves, latency, figure, runs.throws, runs.seed)
+        print(f"figure: {figure}")
+        print()
+
+
+def plot_learning(curves, latency: float, path: Path, throws: int, seed: int, window: int = 25) -> None:
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
+    for (obj, mode), th in curves.items():
+        i = np.arange(len(th))
+        cal = np.array([t["calibration"] for t in th], dtype=float) * 1e3
+        line, = top.plot(i, cal[:, 0], label=f"{obj}, {mode}")
+        top.fill_between(i, cal[:, 0] - cal[:, 1], cal[:, 0] + cal[:, 1], color=line.get_color(), alpha=0.15)
+        meas = [(k, t["offset_measured"] * 1e3) for k, t in enumerate(th) if t["offset_measured"] is not None]
+        if meas:
+            top.plot(*zip(*meas), ".", color=line.get_color(), ms=2, alpha=0.4)
+        planned = [(k, t["category"] == "success") for k, t in enumerate(th) if t["planned"]]
+        if len(planned) >= window:
+            k, ok = np.array(planned).T
+            rate = np.convolve(ok.astype(float), np.ones(window) / window, mode="valid") * 100
+            bottom.plot(k[window - 1:], rate, color=line.get_color(), label=f"{obj}, {mode}")
+    top.axhline(latency * 1e3, color="k", ls="--", lw=1, label="true camera latency")
+    top.set_ylabel("timing offset learnt [ms]")
+    top.set_ylim(-1.0, max(3 * latency * 1e3, 10.0))
+    top.legend(fontsize=7, ncol=2)
+    top.grid(alpha=0.3)
+    bottom.set_ylabel(f"success, last {window} planned [%]")
+    bottom.set_xlabel("throw index")
+    bottom.set_ylim(0, 102)
+    bottom.grid(alpha=0.3)
+    top.set_title(f"Learning from observed hits: realistic truth, {throws} throws, seed {seed} (dots: each hit's "
+                  "measured offset)", fontsize=9)
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
 
 
 def paired(a: list, b: list, rng) -> tuple[int, float, float, float, int]:
@@ -326,10 +478,17 @@ def main(argv=None) -> int:
     ap.add_argument("--workers", type=int, default=1 if QUICK else 2)
     ap.add_argument("--objects", default=",".join(OBJECTS))
     ap.add_argument("--timing-throws", type=int, default=1 if QUICK else 40)
-    ap.add_argument("--parts", default="table,robust,timing,sensitivity")
+    ap.add_argument("--parts", default="table,learning,worlds,robust,timing,sensitivity")
     ap.add_argument("--cache", type=Path, default=None, help="JSON file of runs (read, then extended)")
     ap.add_argument("--figure", type=Path, default=None if QUICK else ROOT / "docs/figures/sensitivity.png")
+    ap.add_argument("--learning-figure", type=Path, default=None if QUICK else ROOT / "docs/figures/learning.png")
+    ap.add_argument("--world-throws", type=int, default=1 if QUICK else 150)
+    ap.add_argument("--world-objects", default="ball")
+    ap.add_argument("--scales", default=",".join(f"{k:g}" for k in SCALES), help="the sensitivity's scales")
+    ap.add_argument("--rows", default=",".join(f"{t}:{l}" for t, l in ROWS),
+                    help="Table II's rows, truth:loop (loop: learning | fixed)")
     args = ap.parse_args(argv)
+    SCALES[:] = [float(k) for k in args.scales.split(",")]
     runs = Runs(args.cache, args.throws, args.seed, args.workers)
     objects = args.objects.split(",")
     parts = args.parts.split(",")
@@ -338,7 +497,11 @@ def main(argv=None) -> int:
     print()
     t0 = time.perf_counter()
     if "table" in parts:
-        table(runs, objects)
+        table(runs, objects, [tuple(r.split(":")) for r in args.rows.split(",")])
+    if "learning" in parts:
+        learning(runs, objects, args.learning_figure)
+    if "worlds" in parts:
+        worlds(runs, args.world_objects.split(","), args.world_throws)
     if "robust" in parts:
         robust(runs, objects)
     if "timing" in parts:

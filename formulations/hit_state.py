@@ -59,7 +59,7 @@ def solve(problem, options: HitStateOptions | None = None, warm=None):
         if not scan.ok:
             return replace(scan, planner=NAME)
         t = scan.t_hit
-    if warm is not None:
+    if warm and "x" in warm:     # a plan that was not the NLP's own (its discretised fall-back) has no point
         start = Start(warm["x"], warm["shape_params"], warm["s_bounds"], t, mode=warm.get("mode", -1))
         plan = best_of(P, [start], False, NAME, t_start=t0, warm=warm, solver=o.solver)
         if plan is not None and plan.ok:

@@ -45,7 +45,7 @@ def add_arguments(p) -> None:
 
 def run(args) -> int:
     """Run the closed loop on hand throws and print Table II per mode."""
-    from bat_opt.sim.closed_loop import format_summary, simulate_settings, summarize
+    from bat_opt.sim.closed_loop import format_summary, simulate_learning, summarize
 
     check_loop_args(args)
     from bat_opt.sim.worlds import world_for
@@ -77,13 +77,17 @@ def run(args) -> int:
     from bat_opt.parallel import Interrupted
 
     try:
-        outs, hand = simulate_settings(problem, args.throws, args.seed, list(settings_of.values()), workers=args.workers,
-                                       scheduler=args.scheduler, progress=progress_of(args))
+        outs, hand, curves = simulate_learning(problem, args.throws, args.seed, list(settings_of.values()),
+                                               workers=args.workers, scheduler=args.scheduler,
+                                               progress=progress_of(args))
         stopped = None
     except Interrupted as e:   # Ctrl-C: the summary of the throws done, and no files
-        outs, hand, stopped = _done_so_far(e, len(modes), args.throws), None, e
+        outs, hand, curves, stopped = _done_so_far(e, len(modes), args.throws), None, None, e
     results = dict(zip(modes, outs))
     summaries = [summarize(results[mode], f"{args.planner}, {mode}") for mode in modes]
+    if curves is not None and problem.estimator.learn_timing:
+        for s, curve in zip(summaries, curves):    # the run-level calibration the throws learnt
+            s["timing_calibration"] = curve[-1].as_dict() if curve else None
     key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape.kind)
     if args.json:
         from bat_opt.sim.closed_loop import PAPER_TABLE_II, throw_record
@@ -138,7 +142,8 @@ def _none_planned(results) -> int:
 
 def _done_so_far(e, n_modes: int, throws: int) -> list[list]:
     """The outcomes of the throws that finished before Ctrl-C (``e``, a bat_opt.parallel.Interrupted),
-    one list per mode: simulate_settings runs every throw of the first mode, then of the next."""
+    one list per mode, laid out as simulate_settings lays them: every throw of the first mode,
+    then of the next."""
     return [[o for o, done in zip(e.results[j * throws:(j + 1) * throws], e.finished[j * throws:(j + 1) * throws])
              if done] for j in range(n_modes)]
 

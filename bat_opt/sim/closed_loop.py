@@ -45,9 +45,10 @@ from bat_opt.trajectory.ruckig_swing import ruckig_retarget, ruckig_swing
 from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
 from bat_opt.model.flight import reach_window
 from bat_opt.model.selection import selection
-from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF
+from bat_opt.sim import calibration
+from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF, flight_filter
 from bat_opt.plan import Plan, Status
-from bat_opt.parallel import SCHEDULER_LOCAL, run_tasks
+from bat_opt.parallel import SCHEDULER_LOCAL, Interrupted, Progress, run_tasks, task_pool
 from bat_opt.planners import PlannerError, get_planner, make_options
 from bat_opt.problem import Problem
 
@@ -163,6 +164,12 @@ class LoopSettings:
     #: commanded hit plus the actuation noise); a :class:`bat_opt.sim.truth.Realistic` adds its
     #: error sources (bat_opt.sim.truth.realistic(problem.sim, seed))
     truth: truths.Realistic | None = None
+    #: the run-level timing offset the loop applies [s]: a frame stamped t was taken at t - offset
+    #: (bat_opt.sim.calibration: learnt from observed hits by :func:`simulate_learning`)
+    timing_offset: float = 0.0
+    #: after the hit, the camera watches the outgoing object for this long [s], and the loop finds
+    #: the impact in those frames (bat_opt.sim.calibration.detect_impact); 0: it does not look
+    watch_after_hit: float = 0.1
 
     def __post_init__(self):
         if self.mode not in MODES:
@@ -186,6 +193,8 @@ class FrameRecord:
     planning_time_s: float = math.nan  #: wall time of this frame's planning [s] (NaN: none)
     planned: bool = False             #: the first plan of the throw was made at this frame
     covariance: np.ndarray = None     #: the filter's (6, 6) covariance (None unless simulate keeps frames)
+    #: the filter's drag factor f (drag constant = nominal x f) and its standard deviation
+    drag_factor: tuple = (1.0, 0.0)
 
 
 @dataclass
@@ -217,6 +226,19 @@ class ThrowOutcome:
     #: the swing (the frame at ``t_last_plan``); the first plan's in plan-once
     estimate_error_last_plan: float = math.nan
     t_last_plan: float = math.nan     #: frame time of the commanded plan [s]
+    #: the filter's drag factor (f, its std) at the first plan and at the commanded plan
+    drag_factor_first_plan: tuple = (math.nan, math.nan)
+    drag_factor_last_plan: tuple = (math.nan, math.nan)
+    #: the timing offset the loop applied on this throw [s] (LoopSettings.timing_offset)
+    timing_offset: float = 0.0
+    #: the impact the camera saw after the hit (bat_opt.sim.calibration.ObservedImpact; None: none)
+    observed_impact: object = None
+    #: when the commanded bat reached the observed impact point [s] (None: no observed impact)
+    t_bat_contact: float = math.nan
+    #: this throw's timing offset, observed impact minus the commanded bat's contact [s], and its std
+    timing_measured: tuple = (math.nan, math.nan)
+    #: the true contact time [s] (the truth's; for the record and the tests)
+    t_contact: float = math.nan
     #: the same hit without the actuation error: separates actuation from estimation misses
     category_without_actuation: str = ""
     target_error_without_actuation: float = math.inf
@@ -375,10 +397,9 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
         tt = truths.throw_truth(problem, S.truth, drag, S.camera, seed)
         camera, true_drag, magnus = tt.camera, tt.drag, tt.magnus
     truth = world.DragFlight(throw.state0, problem.object.mass, true_drag, problem.model.gravity, magnus=magnus)
-    ekf = FlightEKF(EKFConfig.for_problem(problem, S.camera, drag=drag if S.drag else None))
-    k = ekf.config.drag
-    planner = _Planner(problem, S, k)
-    out = ThrowOutcome(index)
+    ekf = flight_filter(EKFConfig.for_problem(problem, S.camera, drag=drag if S.drag else None))
+    planner = _Planner(problem, S, ekf.config.drag)
+    out = ThrowOutcome(index, timing_offset=S.timing_offset)
     if tt is not None:
         out.truth = tt.as_dict()
     limits = Limits.of(problem.arm)
@@ -396,21 +417,24 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
         t = float(row[0])
         if seg is not None and t >= out.t_hit - tau_p:
             break  # too late to change the command
-        ekf.step(t, row[1:])
+        ekf.step(t - S.timing_offset, row[1:])     # the frame was taken timing_offset before its stamp
         if not ekf.initialised:
             continue
         conv = ekf.converged(S.threshold)
-        rec = FrameRecord(t, ekf.mean.copy(), ekf.std.copy(), conv, covariance=ekf.covariance.copy())
+        mean_now, cov_now = ekf.predict(t) if S.timing_offset > 0.0 else (ekf.mean, ekf.covariance)
+        rec = FrameRecord(t, mean_now, np.sqrt(np.diag(cov_now)), conv, covariance=cov_now,
+                          drag_factor=ekf.drag_factor)
         out.frames.append(rec)
         if not conv:
             continue
         if seg is not None and not MODES.lookup(S.mode).replans:
             continue
         t_start = time.perf_counter()
+        k = planner.k = ekf.drag      # this throw's drag as the filter now has it (the nominal if not estimated)
         if seg is None:
             # Algorithm 1: plan from this frame (t = 0 now), scanning hit times
-            pred = PredictedFlight(ekf.mean, k, problem.model.gravity)
-            P = _uncertain(planner.problem_at(pred), ekf, 0.0)
+            pred = PredictedFlight(mean_now, k, problem.model.gravity)
+            P = _uncertain(planner.problem_at(pred), cov_now, 0.0)
             plan, Q, _ = planner.plan(P, t)
             rec.planning_time_s = time.perf_counter() - t_start
             if not plan.ok:
@@ -427,11 +451,12 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
             # where the planned flight puts the object at the hit (scored against the truth below)
             at_first = at_last = np.array(pred.at(plan.t_hit)[:2], dtype=float)
             out.t_last_plan = t
+            out.drag_factor_first_plan = out.drag_factor_last_plan = rec.drag_factor
         else:
             # replan: the same hit time, in the first plan's time frame (its swing constraints);
             # the prediction is only needed up to the hit
-            pred = PredictedFlight(ekf.mean, k, problem.model.gravity, horizon=out.t_hit - t + 0.02)
-            P = _uncertain(planner.problem_at(_Shifted(pred, t - t0_plan)), ekf, t - t0_plan)
+            pred = PredictedFlight(mean_now, k, problem.model.gravity, horizon=out.t_hit - t + 0.02)
+            P = _uncertain(planner.problem_at(_Shifted(pred, t - t0_plan)), cov_now, t - t0_plan)
             plan, _, _ = planner.plan(P, t0_plan, hit_time=plan0.t_hit)
             rec.planning_time_s = time.perf_counter() - t_start
             if not plan.ok:
@@ -445,6 +470,7 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
             out.commanded = (plan.theta, plan.theta_dot)
             out.replans += 1
             at_last, out.t_last_plan = np.array(pred.at(out.t_hit - t)[:2], dtype=float), t
+            out.drag_factor_last_plan = rec.drag_factor
     if not out.planned:
         out.reason = out.reason or "no plan found while the object was in reach"
         out.category = categorize(out)
@@ -470,6 +496,16 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
     out.target_error = float(res.target_error) if res.touched else math.inf
     out.reason = res.reason if not res.touched else ""
     out.category = categorize(out)
+    if res.touched and S.watch_after_hit > 0.0:
+        # the camera goes on watching: the frames the loop had, then those of the outgoing flight
+        out.t_contact = t_c = arm.t + res.contact_time
+        after = world.DragFlight(res.state_after, problem.object.mass, true_drag, problem.model.gravity,
+                                 t0=t_c, magnus=magnus)
+        t_freeze = out.t_hit - tau_p
+        stamps = camera.frame_times(0.0, t_c + S.watch_after_hit)
+        later = camera.observe(_AfterImpact(truth, after, t_c), stamps[stamps >= t_freeze],
+                               np.random.default_rng([int(seed), POST_HIT_STREAM]))
+        _observe_impact(out, problem, ekf, np.vstack([frames[frames[:, 0] < t_freeze], later]), seg)
     ideal = world.bat_truth(true_problem, state, theta, theta_dot, drag=true_drag, contact=S.contact, magnus=magnus)
     out.target_error_without_actuation = float(ideal.target_error) if ideal.touched else math.inf
     out.category_without_actuation = categorize(replace(out, touched=bool(ideal.touched),
@@ -488,19 +524,63 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
     return out
 
 
+#: the camera's noise after the hit comes from its own stream of the throw's seed, so that watching
+#: the outgoing object changes no draw the throw made before
+POST_HIT_STREAM = 7
+
+
+class _AfterImpact:
+    """The object's true flight: ``before`` until the contact time ``t_c`` [s], ``after`` from it."""
+
+    def __init__(self, before, after, t_c):
+        self.before, self.after, self.t_c = before, after, t_c
+
+    def at(self, t):
+        t = np.atleast_1d(np.asarray(t, dtype=float))
+        a, b = self.before.at(t), self.after.at(t)
+        return tuple(np.where(t < self.t_c, np.asarray(u, dtype=float), np.asarray(v, dtype=float))
+                     for u, v in zip(a, b))
+
+
+def commanded_path(segment, t_hit: float):
+    """The commanded joint path t -> (theta, theta_dot) [rad, rad/s]: the swing up to ``t_hit``
+    [s], its hit rates held after it (as the truth's sweep continues the bat)."""
+    def at(t):
+        q, dq, _ = segment.sample(np.array([min(t, t_hit)]))
+        q, dq = q[0], dq[0]
+        dt = max(t - t_hit, 0.0)
+        return (float(q[0] + dq[0] * dt), float(q[1] + dq[1] * dt)), (float(dq[0]), float(dq[1]))
+    return at
+
+
+def _observe_impact(out: ThrowOutcome, problem: Problem, ekf: FlightEKF, frames, segment) -> None:
+    """Find the impact in the camera's ``frames`` (stamps) and this throw's timing offset: the
+    observed impact's stamp minus the time the commanded bat reached the point it was seen at."""
+    cfg = replace(ekf.config, drag=ekf.drag, drag_factor_std=0.0)     # the throw's drag as estimated
+    imp = calibration.detect_impact(frames, cfg, out.t_hit + out.timing_offset)
+    if imp is None:
+        return
+    angle = imp.angle if math.isfinite(imp.angle) else 0.0
+    t_b = calibration.bat_contact_time(problem, commanded_path(segment, out.t_hit), out.t_hit, imp.point, angle)
+    out.observed_impact = imp
+    if t_b is not None:
+        out.t_bat_contact = t_b
+        out.timing_measured = (imp.t - t_b, imp.t_std)
+
+
 #: the realistic truth's miss attribution, in order (the arm's own step follows: "actuation" for
 #: the ideal arm): the first step whose hit is not a success is the miss source (docs/truth.md)
 MISS_STEPS = ("estimation", "impact model", "flight model")
 
 
-def _uncertain(P: Problem, ekf, object_time: float) -> Problem:
+def _uncertain(P: Problem, covariance, object_time: float) -> Problem:
     """With robust selection, ``P`` with the filter's covariance of the object's state now (at
     ``object_time`` [s] of P's clock), carried to each hit time by the planner; the arm's
     tracking covariance stays the documented default. Unchanged otherwise (the min-energy choice
     does not use it)."""
     if not selection(P.planner.selection).uses_uncertainty:
         return P
-    return P.with_uncertainty(ekf.covariance, None, object_time=object_time)
+    return P.with_uncertainty(covariance, None, object_time=object_time)
 
 
 def miss_source(o: ThrowOutcome) -> str:
@@ -534,7 +614,9 @@ def throw_record(o: ThrowOutcome) -> dict:
     plan-once and replan), ``estimate_error_first_plan_m`` from the frame of the first plan
     (``t_plan``; what plan-once executes, the same in every mode) and
     ``estimate_error_last_plan_m`` from the frame of the commanded plan (``t_last_plan``: the
-    last re-plan that re-targeted the swing; the first plan in plan-once); ``truth``, the throw's
+    last re-plan that re-targeted the swing; the first plan in plan-once); the filter's drag
+    factor [estimate, std] at those two plans (``drag_factor_first_plan``, ``drag_factor_last_plan``:
+    [1, 0] when it is not estimated, NaN without a plan); ``truth``, the throw's
     draws (drag factor, Magnus constant [-]; :data:`IDEAL_DRAWS` under the ideal truth); the
     absolute hit time ``t_hit`` [s] (frame times and t_hit from the release), the re-plans and
     why there was no plan or no touch. Not finite values are None in the JSON."""
@@ -545,6 +627,10 @@ def throw_record(o: ThrowOutcome) -> dict:
             "attribution_target_error_m": attribution, "estimate_error_at_hit_m": o.estimate_error_at_hit,
             "t_estimate": o.t_estimate, "estimate_error_first_plan_m": o.estimate_error_first_plan,
             "estimate_error_last_plan_m": o.estimate_error_last_plan, "t_last_plan": o.t_last_plan,
+            "drag_factor_first_plan": list(o.drag_factor_first_plan), "drag_factor_last_plan": list(o.drag_factor_last_plan),
+            "timing_offset_s": o.timing_offset, "timing_measured_s": list(o.timing_measured),
+            "observed_impact": o.observed_impact.as_dict() if o.observed_impact is not None else None,
+            "t_contact": o.t_contact,
             "truth": o.truth if o.truth is not None else dict(IDEAL_DRAWS),
             "t_plan": o.t_plan, "t_hit": o.t_hit, "replans": o.replans, "reason": o.reason}
 
@@ -603,7 +689,14 @@ def summarize(outcomes, label: str = "") -> dict:
         "replans_median": float(np.median([o.replans for o in planned])) if planned else 0.0,
         "prediction_error_at_hit_m": {"first_plan": _spread(o.estimate_error_first_plan for o in planned),
                                       "last_plan": _spread(o.estimate_error_last_plan for o in planned)},
+        # |estimated - true| drag factor at the two plans (the truth's draw; 1 under the ideal truth)
+        "drag_factor_error": {which: _spread(abs(getattr(o, f"drag_factor_{which}")[0] - _true_drag_factor(o))
+                                             for o in planned) for which in ("first_plan", "last_plan")},
     }
+
+
+def _true_drag_factor(o: ThrowOutcome) -> float:
+    return float((o.truth or IDEAL_DRAWS)["drag_factor"])
 
 
 def _spread(values) -> dict:
@@ -668,6 +761,10 @@ def format_summary(summaries, paper_key=None) -> str:
                      f"{_mm(s, 'first_plan', 'p95')}) at the first plan, {_mm(s, 'last_plan', 'median')} (p95 "
                      f"{_mm(s, 'last_plan', 'p95')}) at the last; misses by source: "
                      + (", ".join(f"{k} {v}" for k, v in sorted(s["miss_sources"].items())) or "none"))
+        cal = s.get("timing_calibration")
+        if cal is not None:
+            lines.append(f"{s['label']}: timing offset {cal['offset_s'] * 1e3:.2f} +- {cal['std_s'] * 1e3:.2f} ms "
+                         f"learnt from {cal['hits']} observed hits ({cal['rejected']} rejected as outliers)")
     return "\n".join(lines)
 
 
@@ -690,6 +787,64 @@ def simulate(problem: Problem, throws: int, seed: int, settings: LoopSettings, w
     per-frame covariances are kept only with ``keep_frames``."""
     outs, hand = simulate_settings(problem, throws, seed, [settings], workers, progress, keep_frames, scheduler)
     return outs[0], hand
+
+
+#: throws per round of :func:`simulate_learning`: a real loop learns after every throw; two (times
+#: the modes) keep two workers busy and learn one throw later
+LEARNING_BATCH = 2
+
+
+def simulate_learning(problem: Problem, throws: int, seed: int, settings_list, workers: int = 1,
+                      progress: bool = True, keep_frames: bool = False, scheduler: str = SCHEDULER_LOCAL,
+                      batch: int = LEARNING_BATCH):
+    """:func:`simulate_settings` with the run-level calibration from observed hits
+    (bat_opt.sim.calibration): the throws run in order, ``batch`` at a time, and each batch plans
+    with the timing offset learnt from the throws before it, one calibration per settings (each
+    mode learns from its own hits), starting from the problem's prior (``[estimator]
+    timing_offset``, ``timing_std``). The result depends on ``batch`` and not on ``workers`` (a
+    batch's throws, times the settings, run in parallel). Returns (one outcome list per settings, the throws, one list per settings of the
+    calibration after each throw). With ``[estimator] learn_timing = false`` the prior is applied and
+    nothing is learnt."""
+    rng = np.random.default_rng(seed)
+    hand = world.random_hand_throws(rng, throws, around=problem)
+    cals = [calibration.TimingCalibration.prior(problem) for _ in settings_list]
+    outs, curves = [[] for _ in settings_list], [[] for _ in settings_list]
+    b = max(1, int(batch))
+    learn = problem.estimator.learn_timing
+    n = len(settings_list)
+    bar = Progress(throws * n, ", ".join(S.mode for S in settings_list), progress)
+    idx, res, interrupted = (), None, False
+    try:
+        with task_pool(scheduler, workers) as run:
+            for start in range(0, throws, b):
+                idx, res = range(start, min(start + b, throws)), None
+                tasks = [(problem, hand[i], replace(S, timing_offset=max(c.offset, 0.0)), seed * 1_000_003 + i, i,
+                          keep_frames) for S, c in zip(settings_list, cals) for i in idx]
+                res = run(throw_task, tasks, False)
+                for j in range(n):
+                    for o in res[j * len(idx):(j + 1) * len(idx)]:
+                        if learn:
+                            cals[j] = cals[j].update(*o.timing_measured)
+                        outs[j].append(o)
+                        curves[j].append(cals[j])
+                        bar.update()
+                res = None
+    except KeyboardInterrupt as e:
+        interrupted = True
+        # the throws done, laid out as simulate_settings lays them (settings-major), the
+        # interrupted round's finished throws included
+        results, finished = [None] * (n * throws), [False] * (n * throws)
+        for j in range(n):
+            for o in outs[j]:
+                results[j * throws + o.index], finished[j * throws + o.index] = o, True
+            if isinstance(e, Interrupted) and res is None:
+                for k, i in enumerate(idx):
+                    if e.finished[j * len(idx) + k] and not finished[j * throws + i]:
+                        results[j * throws + i], finished[j * throws + i] = e.results[j * len(idx) + k], True
+        raise Interrupted(results, finished) from None
+    finally:
+        bar.close(interrupted)
+    return outs, hand, curves
 
 
 def simulate_settings(problem: Problem, throws: int, seed: int, settings_list, workers: int = 1,

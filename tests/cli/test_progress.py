@@ -102,7 +102,7 @@ def test_plain_progress_lines_come_every_interval_and_at_the_end(monkeypatch, ca
     now = [100.0]
     monkeypatch.setattr(parallel.time, "monotonic", lambda: now[0])
     monkeypatch.setattr(sys, "stderr", io.StringIO())   # not a terminal
-    bar = parallel._Progress(10, "throws", parallel.PROGRESS_ALWAYS)
+    bar = parallel.Progress(10, "throws", parallel.PROGRESS_ALWAYS)
     for step in (1.0, 1.0, 3.0, 1.0, 4.0, 1.0, 1.0, 1.0, 1.0, 1.0):   # the seconds each task takes
         now[0] += step
         bar.update()
@@ -114,7 +114,7 @@ def test_plain_progress_lines_come_every_interval_and_at_the_end(monkeypatch, ca
                      "progress  throws: 10/10 done after 15 s"]
     stderr = io.StringIO()
     monkeypatch.setattr(sys, "stderr", stderr)
-    quiet = parallel._Progress(3, "throws", True)   # the default: a bar on a terminal, nothing in a log
+    quiet = parallel.Progress(3, "throws", True)   # the default: a bar on a terminal, nothing in a log
     quiet.update()
     quiet.close()
     assert stderr.getvalue() == ""

@@ -2,6 +2,7 @@
 summary; Table II's categories are counted right; the filter's prediction is the truth's."""
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -123,7 +124,9 @@ def test_noisy_outcomes_match_an_independent_recomputation(ball):
     from bat_opt.model.flight import FreeFlight
     from bat_opt.verify import resimulate
 
-    P = ball
+    # the filter with the nominal drag (as true here): this checks the scoring, and a filter that
+    # also estimates the drag factor touches fewer of these 10 throws with the strict static contact
+    P = replace(ball, estimator=replace(ball.estimator, drag_factor_std=0.0))
     out, hand = simulate(P, 10, seed=4, settings=LoopSettings(contact="static"), progress=False)
     k = drag_for(P.object.shape, P.object.mass).k(P.object.mass)
     g, d, arm = P.model.gravity, P.task.target, P.arm
@@ -154,11 +157,12 @@ def test_noisy_outcomes_match_an_independent_recomputation(ball):
 
 def _predicted_error(o, hand, k, g, t_frame):
     """|predicted - true| object position at o's hit, the prediction integrated here from the
-    filter's mean at the frame at ``t_frame`` (its FrameRecord), the truth from the release."""
+    filter's mean at the frame at ``t_frame`` (its FrameRecord) with the drag constant k times the
+    drag factor the filter had there, the truth (drag constant k) from the release."""
     from scipy.integrate import solve_ivp
 
     f = next(f for f in o.frames if f.t == t_frame)
-    sol = solve_ivp(_drag_rhs(k, g), (0.0, o.t_hit - t_frame), list(f.estimate[:4]), method="DOP853",
+    sol = solve_ivp(_drag_rhs(k * f.drag_factor[0], g), (0.0, o.t_hit - t_frame), list(f.estimate[:4]), method="DOP853",
                     rtol=RTOL, atol=ATOL)
     assert sol.success
     return math.hypot(*(sol.y[:2, -1] - _true_state(hand[o.index], k, g, o.t_hit)[:2]))

@@ -449,7 +449,7 @@ def test_the_ideal_truth_has_no_world_and_a_world_sets_the_camera(ball):
 
 
 def test_sweep_over_a_sim_key_changes_the_realistic_truth_only():
-    """sweep's sim.* keys size the realistic truth's sources: a drag spread of 0.9 moves the
+    """sweep's sim.* keys size the realistic truth's sources: a drag spread of 0.3 moves the
     throw's target error under --truth realistic; under the ideal truth, which reads none of
     them (every value would give the same rows), the key is refused, naming it (issue 19: an
     option that does not apply is refused, not ignored). Bug caught: sweep running every
@@ -459,7 +459,9 @@ def test_sweep_over_a_sim_key_changes_the_realistic_truth_only():
     from bat_opt.problem import problem_data
 
     data = problem_data(EXAMPLES / "fig8a_pingpong.toml")
-    params = [sweep.parse_param("sim.drag_spread=0,0.9")]
+    # 0.3 draws this throw's drag factor 0.75 (u = -0.84); 0.9 draws 0.25, which the filter now
+    # estimates (0.25 +- 0.02) and on which no hit is feasible, as the planner rightly finds
+    params = [sweep.parse_param("sim.drag_spread=0,0.3")]
     s = LoopSettings(mode="plan-once")
     real = sweep.run(data, params, 1, 0, s, progress=False, world=({}, "realistic"))
     e_real = [r["summary"]["median_target_error_m"] for r in real]      # NaN: the bat missed

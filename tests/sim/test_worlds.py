@@ -23,7 +23,7 @@ WORLD_MODULES = {"bat_opt.sim.worlds", "bat_opt.sim.truth", "bat_opt.sim.mujoco_
 #: they stand on
 PLANNING_PREFIXES = ("bat_opt.model", "bat_opt.problem", "bat_opt.plan", "bat_opt.verify", "bat_opt.candidates",
                      "bat_opt.planners", "bat_opt.kernels", "formulations", "bat_opt.sim.estimation",
-                     "bat_opt.trajectory")
+                     "bat_opt.sim.mhe", "bat_opt.sim.calibration", "bat_opt.trajectory")
 
 
 def _architecture():
@@ -36,11 +36,12 @@ def _architecture():
 def test_nothing_that_plans_or_estimates_reaches_the_world():
     """Every module that plans or estimates, and everything it imports, transitively (every import
     statement, module level or in a function), leaves the world's modules out. Bug caught: a
-    filter or a planner that reads the true drag, the camera's latency or the arm's controller
-    (then it would "learn" what it was told)."""
+    filter, a planner or the calibration from observed hits that reads the true drag, the camera's
+    latency or the arm's controller (then it would "learn" what it was told)."""
     graph = _architecture().GRAPH
     planning = [m for m in graph if m.startswith(PLANNING_PREFIXES)]
-    assert "bat_opt.sim.estimation" in planning and "bat_opt.planners.discretised" in planning
+    assert {"bat_opt.sim.estimation", "bat_opt.sim.mhe", "bat_opt.sim.calibration",
+            "bat_opt.planners.discretised"} <= set(planning)
     for start in planning:
         seen, todo = set(), [start]
         while todo:
