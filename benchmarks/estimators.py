@@ -39,7 +39,8 @@ from bat_opt.problem import load_problem  # noqa: E402
 from bat_opt.sim import truth as truths  # noqa: E402
 from bat_opt.sim import world  # noqa: E402
 from bat_opt.sim.closed_loop import LoopSettings, simulate_learning, summarize  # noqa: E402
-from bat_opt.sim.estimation import EKFConfig, flight_filter  # noqa: E402
+from bat_opt.sim.estimation import EKFConfig  # noqa: E402
+from bat_opt.sim.filters import flight_filter  # noqa: E402
 from bat_opt.sim.truth import with_truth  # noqa: E402
 from bat_opt.sim.worlds import world_for  # noqa: E402
 

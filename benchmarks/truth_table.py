@@ -142,7 +142,9 @@ def record(outcomes, mode: str, wall: float, curve=()) -> dict:
                         "error": fin(o.target_error),
                         "state": np.hstack([o.t_hit, *o.commanded]).tolist() if o.planned else None,
                         "offset_used": o.timing_offset, "offset_measured": fin(o.timing_measured[0]),
-                        "calibration": [c.offset, c.std] if c is not None else None}
+                        "calibration": [c.timing.offset, c.timing.std] if c is not None else None,
+                        "restitution": [c.restitution.value, c.restitution.std] if c is not None else None,
+                        "restitution_measured": fin(o.restitution_measured[0])}
                        for o, c in zip(outcomes, list(curve) or [None] * len(outcomes))]}
 
 

@@ -109,7 +109,8 @@ def test_every_flight_estimator_a_problem_may_name_has_a_time_update():
     filter refuses another, naming the field. Bug caught: a method a problem file may name whose
     filter fails at the first frame, or one implemented but never selectable."""
     from bat_opt.problem import ESTIMATORS
-    from bat_opt.sim.estimation import FILTERS, TIME_UPDATES, EKFConfig, EstimationError, flight_filter
+    from bat_opt.sim.estimation import TIME_UPDATES, EKFConfig, EstimationError
+    from bat_opt.sim.filters import FILTERS, flight_filter
     from bat_opt.sim.mhe import FlightMHE
 
     assert list(ESTIMATORS) == list(TIME_UPDATES) == list(FILTERS) and set(ESTIMATORS) == {"ekf", "ukf", "mhe"}

@@ -86,8 +86,8 @@ def run(args) -> int:
     results = dict(zip(modes, outs))
     summaries = [summarize(results[mode], f"{args.planner}, {mode}") for mode in modes]
     if curves is not None and problem.estimator.learn_timing:
-        for s, curve in zip(summaries, curves):    # the run-level calibration the throws learnt
-            s["timing_calibration"] = curve[-1].as_dict() if curve else None
+        for s, curve in zip(summaries, curves):    # what the run learnt from the hits it saw
+            s["learnt"] = curve[-1].as_dict() if curve else None
     key = {"circle": "ping-pong ball", "polygon": "cork hexagon"}.get(problem.object.shape.kind)
     if args.json:
         from bat_opt.sim.closed_loop import PAPER_TABLE_II, throw_record

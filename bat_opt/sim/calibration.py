@@ -215,28 +215,48 @@ MIN_THROW_STD = 1e-3
 
 
 @dataclass(frozen=True)
-class TimingCalibration:
-    """The run-level timing offset [s] (camera clock minus command clock at the impact): a constant
-    with a Gaussian prior, updated by each observed hit (the weighted mean). ``offset`` is what the
-    loop applies; ``std`` its standard deviation; ``hits`` how many throws it has learned from."""
+class RunEstimate:
+    """A quantity constant over a run, estimated from the throws' measurements of it: a Gaussian
+    prior (``value``, ``std``) updated by each measurement (the weighted mean, the posterior of a
+    constant). ``floor`` is the least standard deviation a measurement is given (what scatters
+    beyond its own error bars); a measurement beyond :data:`OUTLIER_SIGMAS` combined standard
+    deviations is counted in ``rejected`` and not used."""
 
-    offset: float = 0.0
-    std: float = TIMING_STD
+    value: float = 0.0
+    std: float = 1.0
     hits: int = 0
     rejected: int = 0
+    floor: float = 0.0
 
-    def update(self, measured: float, measured_std: float) -> "TimingCalibration":
-        """With one throw's offset ``measured`` [s] of standard deviation ``measured_std`` [s]
-        (floored at :data:`MIN_THROW_STD`); an outlier beyond :data:`OUTLIER_SIGMAS` is counted
-        and not used."""
+    def update(self, measured: float, measured_std: float) -> "RunEstimate":
+        """With one throw's measurement ``measured`` of standard deviation ``measured_std`` (NaN:
+        none, unchanged)."""
         if not (math.isfinite(measured) and math.isfinite(measured_std)):
             return self
-        r2 = max(measured_std, MIN_THROW_STD) ** 2
-        if self.hits and abs(measured - self.offset) > OUTLIER_SIGMAS * math.sqrt(r2 + self.std ** 2):
+        r2 = max(measured_std, self.floor) ** 2
+        if self.hits and abs(measured - self.value) > OUTLIER_SIGMAS * math.sqrt(r2 + self.std ** 2):
             return replace(self, rejected=self.rejected + 1)
         w = self.std ** 2 / (self.std ** 2 + r2)
-        return TimingCalibration(self.offset + w * (measured - self.offset), math.sqrt((1.0 - w) * self.std ** 2),
-                                 self.hits + 1, self.rejected)
+        return replace(self, value=self.value + w * (measured - self.value), std=math.sqrt((1.0 - w) * self.std ** 2),
+                       hits=self.hits + 1)
+
+    def as_dict(self) -> dict:
+        return {"value": self.value, "std": self.std, "hits": self.hits, "rejected": self.rejected}
+
+
+@dataclass(frozen=True)
+class TimingCalibration(RunEstimate):
+    """The run-level timing offset [s] (camera clock minus command clock at the impact), which the
+    loop applies: ``offset`` (= ``value``) and its ``std``."""
+
+    value: float = 0.0
+    std: float = TIMING_STD
+    floor: float = MIN_THROW_STD
+
+    @property
+    def offset(self) -> float:
+        """The offset the loop applies [s]."""
+        return self.value
 
     @classmethod
     def prior(cls, problem) -> "TimingCalibration":
@@ -244,4 +264,84 @@ class TimingCalibration:
         return cls(problem.estimator.timing_offset, problem.estimator.timing_std)
 
     def as_dict(self) -> dict:
-        return {"offset_s": self.offset, "std_s": self.std, "hits": self.hits, "rejected": self.rejected}
+        return {"offset_s": self.value, "std_s": self.std, "hits": self.hits, "rejected": self.rejected}
+
+
+# --- the impact's restitution, from the observed velocities -----------------------------------
+
+#: the prior standard deviation of the run-level restitution: what the problem says is taken as
+#: known to about a paddle-to-paddle spread
+RESTITUTION_PRIOR_STD = 0.1
+#: a throw's restitution varies beyond the fits' error (the bat's motion is the command's, not the
+#: arm's): a measurement is given at least this standard deviation
+MIN_RESTITUTION_STD = 0.02
+
+
+def observed_restitution(problem, impact: ObservedImpact, command, t_bat: float, omega: float = 0.0,
+                         velocity_std: float = 0.05):
+    """The restitution e that makes the planner's own impact model (bat_opt.verify.resimulate, its
+    friction the problem's) turn the observed incoming velocity into the observed outgoing one, with
+    the object at the observed point and angle, spinning at ``omega`` [rad/s], and the bat in its
+    commanded state at ``t_bat`` (``command(t) -> (theta, theta_dot)``): (e, its standard
+    deviation), by bounded least squares on the two velocity components, the deviation from its
+    Jacobian and the fits' ``velocity_std`` [m/s] (per component of both velocities). None when the
+    model finds no approaching contact there.
+
+    Friction is not estimated: it is observable only from a hit that slides throughout (then the
+    tangential impulse is mu times the normal one), and the loop's hits mostly stick, where the
+    outcome shows only that mu exceeds the sticking ratio and depends on a ball's spin, which the
+    camera does not see. Measured: a fit of (e, mu) on the hexagon under a truth of mu = 0.3 found
+    0.012 +- 0.007 (a low-friction sliding impact that explains the same velocities within the
+    fits' noise)."""
+    from scipy.optimize import least_squares
+
+    from bat_opt.model.flight import FreeFlight
+    from bat_opt.verify import resimulate
+
+    theta, theta_dot = command(t_bat)
+    angle = impact.angle if math.isfinite(impact.angle) else 0.0
+    P = problem.with_flight(FreeFlight(impact.point, impact.velocity_in, angle, omega, problem.model.gravity))
+    target = np.array(impact.velocity_out)
+
+    def out(e):
+        sim = resimulate(P.with_task(restitution=float(e)), 0.0, theta, theta_dot)
+        return np.array(sim.velocity_after) - target, sim
+
+    if not out(P.task.restitution)[1].impulse > 0:
+        return None
+    fit = least_squares(lambda x: out(x[0])[0], [P.task.restitution], bounds=([0.0], [1.0]), diff_step=1e-6)
+    jj = float(fit.jac[:, 0] @ fit.jac[:, 0])
+    e_std = math.sqrt(2.0 * velocity_std ** 2 / jj) if jj > 0 else math.nan
+    return float(fit.x[0]), e_std
+
+
+def fit_velocity_std(sigma_position: float, rate: float, frames: int = FIT_FRAMES) -> float:
+    """A fit's velocity standard deviation [m/s]: sigma / sqrt(sum (t_i - mean t)^2) over ``frames``
+    frames at ``rate`` [1/s] (least squares of p0 + v t; the acceleration is the model's)."""
+    i = np.arange(frames)
+    return float(sigma_position / math.sqrt(float(np.sum((i - i.mean()) ** 2))) * rate)
+
+
+@dataclass(frozen=True)
+class Learnt:
+    """What a run has learnt after a throw: the timing offset the loop applies, and the impact's
+    restitution with this object as observed (reported; the loop does not plan with it yet: today's
+    truth takes its impact from the problem, so planning with it would move the truth too: the
+    independent-impact truth will separate them)."""
+
+    timing: TimingCalibration
+    restitution: RunEstimate
+
+    @classmethod
+    def prior(cls, problem) -> "Learnt":
+        """The problem's priors: [estimator] for the timing, [task] restitution."""
+        return cls(TimingCalibration.prior(problem),
+                   RunEstimate(problem.task.restitution, RESTITUTION_PRIOR_STD, floor=MIN_RESTITUTION_STD))
+
+    def update(self, outcome) -> "Learnt":
+        """With one throw's measurements (a bat_opt.sim.closed_loop.ThrowOutcome's ``timing_measured``
+        and ``restitution_measured``: (value, std) pairs, NaN where none)."""
+        return Learnt(self.timing.update(*outcome.timing_measured), self.restitution.update(*outcome.restitution_measured))
+
+    def as_dict(self) -> dict:
+        return {"timing": self.timing.as_dict(), "restitution": self.restitution.as_dict()}

@@ -46,7 +46,8 @@ from bat_opt.model.drag import drag_acceleration, drag_for, rk4_step
 from bat_opt.model.flight import reach_window
 from bat_opt.model.selection import selection
 from bat_opt.sim import calibration
-from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF, flight_filter
+from bat_opt.sim.estimation import ConvergenceThreshold, EKFConfig, FlightEKF
+from bat_opt.sim.filters import flight_filter
 from bat_opt.plan import Plan, Status
 from bat_opt.parallel import SCHEDULER_LOCAL, Interrupted, Progress, run_tasks, task_pool
 from bat_opt.planners import PlannerError, get_planner, make_options
@@ -239,6 +240,9 @@ class ThrowOutcome:
     timing_measured: tuple = (math.nan, math.nan)
     #: the true contact time [s] (the truth's; for the record and the tests)
     t_contact: float = math.nan
+    #: the impact's restitution as this throw's observed hit shows it, with its standard deviation
+    #: (bat_opt.sim.calibration.observed_restitution; NaN: not observed)
+    restitution_measured: tuple = (math.nan, math.nan)
     #: the same hit without the actuation error: separates actuation from estimation misses
     category_without_actuation: str = ""
     target_error_without_actuation: float = math.inf
@@ -563,9 +567,21 @@ def _observe_impact(out: ThrowOutcome, problem: Problem, ekf: FlightEKF, frames,
     angle = imp.angle if math.isfinite(imp.angle) else 0.0
     t_b = calibration.bat_contact_time(problem, commanded_path(segment, out.t_hit), out.t_hit, imp.point, angle)
     out.observed_impact = imp
-    if t_b is not None:
-        out.t_bat_contact = t_b
-        out.timing_measured = (imp.t - t_b, imp.t_std)
+    if t_b is None:
+        return
+    out.t_bat_contact = t_b
+    out.timing_measured = (imp.t - t_b, imp.t_std)
+    c = ekf.config
+    omega = float(ekf.mean[5]) if c.measure_angle else 0.0      # a ball's spin is not seen
+    e = calibration.observed_restitution(problem, imp, commanded_path(segment, out.t_hit), t_b, omega,
+                                         calibration.fit_velocity_std(c.sigma_position, 1.0 / _frame_period(frames)))
+    if e is not None:
+        out.restitution_measured = e
+
+
+def _frame_period(frames) -> float:
+    """The camera's frame period [s]: the median interval of the stamps."""
+    return float(np.median(np.diff(np.asarray(frames, dtype=float)[:, 0])))
 
 
 #: the realistic truth's miss attribution, in order (the arm's own step follows: "actuation" for
@@ -630,7 +646,7 @@ def throw_record(o: ThrowOutcome) -> dict:
             "drag_factor_first_plan": list(o.drag_factor_first_plan), "drag_factor_last_plan": list(o.drag_factor_last_plan),
             "timing_offset_s": o.timing_offset, "timing_measured_s": list(o.timing_measured),
             "observed_impact": o.observed_impact.as_dict() if o.observed_impact is not None else None,
-            "t_contact": o.t_contact,
+            "t_contact": o.t_contact, "restitution_measured": list(o.restitution_measured),
             "truth": o.truth if o.truth is not None else dict(IDEAL_DRAWS),
             "t_plan": o.t_plan, "t_hit": o.t_hit, "replans": o.replans, "reason": o.reason}
 
@@ -761,10 +777,12 @@ def format_summary(summaries, paper_key=None) -> str:
                      f"{_mm(s, 'first_plan', 'p95')}) at the first plan, {_mm(s, 'last_plan', 'median')} (p95 "
                      f"{_mm(s, 'last_plan', 'p95')}) at the last; misses by source: "
                      + (", ".join(f"{k} {v}" for k, v in sorted(s["miss_sources"].items())) or "none"))
-        cal = s.get("timing_calibration")
+        cal = s.get("learnt")
         if cal is not None:
-            lines.append(f"{s['label']}: timing offset {cal['offset_s'] * 1e3:.2f} +- {cal['std_s'] * 1e3:.2f} ms "
-                         f"learnt from {cal['hits']} observed hits ({cal['rejected']} rejected as outliers)")
+            t, e = cal["timing"], cal["restitution"]
+            lines.append(f"{s['label']}: learnt from {t['hits']} observed hits ({t['rejected']} rejected): timing offset "
+                         f"{t['offset_s'] * 1e3:.2f} +- {t['std_s'] * 1e3:.2f} ms; the impact shows restitution "
+                         f"{e['value']:.3f} +- {e['std']:.3f} (reported, not planned with)")
     return "\n".join(lines)
 
 
@@ -802,12 +820,14 @@ def simulate_learning(problem: Problem, throws: int, seed: int, settings_list, w
     with the timing offset learnt from the throws before it, one calibration per settings (each
     mode learns from its own hits), starting from the problem's prior (``[estimator]
     timing_offset``, ``timing_std``). The result depends on ``batch`` and not on ``workers`` (a
-    batch's throws, times the settings, run in parallel). Returns (one outcome list per settings, the throws, one list per settings of the
-    calibration after each throw). With ``[estimator] learn_timing = false`` the prior is applied and
-    nothing is learnt."""
+    batch's throws, times the settings, run in parallel). The impact's restitution is estimated
+    alongside and reported, not yet planned with. Returns (one outcome list per
+    settings, the throws, one list per settings of what the run had learnt after each throw:
+    :class:`bat_opt.sim.calibration.Learnt`). With ``[estimator] learn_timing = false`` the prior
+    is applied and nothing is learnt."""
     rng = np.random.default_rng(seed)
     hand = world.random_hand_throws(rng, throws, around=problem)
-    cals = [calibration.TimingCalibration.prior(problem) for _ in settings_list]
+    cals = [calibration.Learnt.prior(problem) for _ in settings_list]
     outs, curves = [[] for _ in settings_list], [[] for _ in settings_list]
     b = max(1, int(batch))
     learn = problem.estimator.learn_timing
@@ -818,13 +838,13 @@ def simulate_learning(problem: Problem, throws: int, seed: int, settings_list, w
         with task_pool(scheduler, workers) as run:
             for start in range(0, throws, b):
                 idx, res = range(start, min(start + b, throws)), None
-                tasks = [(problem, hand[i], replace(S, timing_offset=max(c.offset, 0.0)), seed * 1_000_003 + i, i,
+                tasks = [(problem, hand[i], replace(S, timing_offset=max(c.timing.offset, 0.0)), seed * 1_000_003 + i, i,
                           keep_frames) for S, c in zip(settings_list, cals) for i in idx]
                 res = run(throw_task, tasks, False)
                 for j in range(n):
                     for o in res[j * len(idx):(j + 1) * len(idx)]:
                         if learn:
-                            cals[j] = cals[j].update(*o.timing_measured)
+                            cals[j] = cals[j].update(o)
                         outs[j].append(o)
                         curves[j].append(cals[j])
                         bar.update()

@@ -730,29 +730,12 @@ def _ukf_update(f: FlightEKF, s, P, dt):
     return mean, 0.5 * (P + P.T)
 
 
-def _moving_horizon(config: EKFConfig) -> FlightEKF:
-    from bat_opt.sim.mhe import FlightMHE     # a layer above this one: it is a FlightEKF
-
-    return FlightMHE(config)
-
-
 #: the filters' time updates by ``[estimator] method`` (the names: bat_opt.problem.ESTIMATORS); the
 #: moving-horizon estimator's prior between frames is the extended filter's
 TIME_UPDATES: Registry = Registry("flight estimator")
 TIME_UPDATES.register("ekf", _ekf_update)
 TIME_UPDATES.register("ukf", _ukf_update)
 TIME_UPDATES.register("mhe", _ekf_update)
-#: the filter each method runs (:func:`flight_filter`)
-FILTERS: Registry = Registry("flight estimator")
-FILTERS.register("ekf", FlightEKF)
-FILTERS.register("ukf", FlightEKF)
-FILTERS.register("mhe", _moving_horizon)
-
-
-def flight_filter(config: EKFConfig) -> FlightEKF:
-    """The filter of ``config.method``: a :class:`FlightEKF` with its time update, or the
-    moving-horizon estimator (bat_opt.sim.mhe.FlightMHE, window 20)."""
-    return FILTERS.lookup(config.method)(config)
 
 
 _DEFAULT_THRESHOLD = ConvergenceThreshold()

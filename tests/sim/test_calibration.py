@@ -164,7 +164,9 @@ def test_the_loop_learns_a_camera_latency_it_is_not_told(latency_frames):
     of the throws before), and with 2 frames the prediction error at the hit of the last six planned
     throws is smaller than that of the first two (which planned with no offset). Bugs caught: the
     offset applied with the wrong sign (the error would double), learnt but not applied, a world
-    read instead of learnt (the same code learns 0 and 13.3 ms)."""
+    read instead of learnt (the same code learns 0 and 13.3 ms). The restitution the observed hits
+    show (fits of the camera's frames against the commanded bat, not the truth's impact) is the
+    truth's within 3 of its standard deviations."""
     from bat_opt.problem import load_problem
     from bat_opt.sim.closed_loop import LoopSettings, simulate_learning
     from bat_opt.sim.truth import with_truth
@@ -177,10 +179,13 @@ def test_the_loop_learns_a_camera_latency_it_is_not_told(latency_frames):
     S = replace(with_truth(LoopSettings(mode="plan-once"), W_, 3), actuation=world.ActuationNoise.none())
     (outs,), _, (curve,) = simulate_learning(P, 16, 3, [S], progress=False)
     latency = latency_frames / world.CAMERA_RATE
-    assert curve[-1].hits >= 10
-    assert curve[-1].offset == pytest.approx(latency, abs=6e-4)
+    assert curve[-1].timing.hits >= 10
+    assert curve[-1].timing.offset == pytest.approx(latency, abs=6e-4)
     for i in range(2, 16):                      # throws of batch b use the calibration after batch b - 1
-        assert outs[i].timing_offset == max(curve[(i // 2) * 2 - 1].offset, 0.0)
+        assert outs[i].timing_offset == max(curve[(i // 2) * 2 - 1].timing.offset, 0.0)
+    # the impact the camera saw shows the truth's restitution (today the problem's: 0.777)
+    assert curve[-1].restitution.hits >= 10
+    assert curve[-1].restitution.value == pytest.approx(P.task.restitution, abs=3 * curve[-1].restitution.std)
     if latency_frames:
         planned = [o for o in outs if o.planned]
         first, last = planned[:2], planned[-6:]
@@ -207,6 +212,33 @@ def test_a_controller_slower_than_the_problem_says_is_caught_by_the_calibration(
         W_ = World(Sim(arm="mujoco", **off), Controller(latency_cycles=cycles))
         (_,), _, (curve,) = simulate_learning(P, 10, 3, [with_truth(LoopSettings(mode="plan-once"), W_, 3)],
                                               progress=False)
-        assert curve[-1].hits >= 7
-        learnt.append(curve[-1].offset)
+        assert curve[-1].timing.hits >= 7
+        learnt.append(curve[-1].timing.offset)
     assert learnt[1] - learnt[0] == pytest.approx(2 / P.wam.rate, abs=1e-3)
+
+
+def test_the_restitution_is_recovered_from_the_velocities_it_produced():
+    """The planner's impact at a known restitution (0.55, 0.777, 0.95) turns an incoming ball into an
+    outgoing one; given the two velocities, observed_restitution returns that restitution to 1e-6,
+    from a problem that says 0.8. Bug caught: the residual's sign or the bounds of the fit (it would
+    stop at the prior or at 1), the commanded bat state taken at another time than t_bat."""
+    from bat_opt.model.flight import FreeFlight
+    from bat_opt.problem import load_problem
+    from bat_opt.verify import resimulate
+
+    P = load_problem(EXAMPLES / "fig8a_pingpong.toml").with_task(restitution=0.8)
+    q, qd = (1.2, 0.9), (-0.4, -5.0)
+    from bat_opt.model.arm import bat_point, link_dirs
+
+    (_, _), (c12, s12) = link_dirs(*q)
+    n = np.array([-s12, c12])
+    n = -n if n[0] < 0 else n
+    point = tuple(np.array(bat_point(P.arm, *q, 0.5)) + n * P.object.shape.bounding_radius)
+    v_in = (-4.0, -2.0)
+    for e in (0.55, 0.777, 0.95):
+        sim = resimulate(P.with_task(restitution=e).with_flight(FreeFlight(point, v_in, 0.0, 0.0, P.model.gravity)),
+                         0.0, q, qd)
+        assert sim.impulse > 0 and abs(sim.gap) < 1e-9
+        imp = C.ObservedImpact(0.3, 1e-4, point, math.nan, v_in, tuple(sim.velocity_after), 0.0, 0)
+        got, std = C.observed_restitution(P, imp, lambda t: (q, qd) if t == 0.3 else (None, None), 0.3)
+        assert got == pytest.approx(e, abs=1e-6) and 0 < std < 0.05

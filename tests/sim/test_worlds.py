@@ -23,7 +23,7 @@ WORLD_MODULES = {"bat_opt.sim.worlds", "bat_opt.sim.truth", "bat_opt.sim.mujoco_
 #: they stand on
 PLANNING_PREFIXES = ("bat_opt.model", "bat_opt.problem", "bat_opt.plan", "bat_opt.verify", "bat_opt.candidates",
                      "bat_opt.planners", "bat_opt.kernels", "formulations", "bat_opt.sim.estimation",
-                     "bat_opt.sim.mhe", "bat_opt.sim.calibration", "bat_opt.trajectory")
+                     "bat_opt.sim.mhe", "bat_opt.sim.filters", "bat_opt.sim.calibration", "bat_opt.trajectory")
 
 
 def _architecture():
