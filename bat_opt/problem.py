@@ -445,8 +445,9 @@ TABLES = {
     "model": Table(keys_of(Model), "which model of the paper each part uses (docs/model.md, secs. 4-6)"),
     "planner": Table(keys_of(PlannerSettings), "how the discretised planner samples and scans (Algorithm 1)"),
     "wam": Table(keys_of(Wam), "the planar joints on the WAM: joint 2 = sign theta1 + offset, joint 4 likewise"),
-    "estimator": Table(keys_of(Estimator), "what the closed loop's flight filter assumes: its time update, its prior "
-                                           "on the throw's drag"),
+    "estimator": Table(keys_of(Estimator), "what the closed loop's estimation assumes: the flight filter, its prior on "
+                                           "the throw's drag, the prior of the timing learnt from observed hits "
+                                           "(docs/closed-loop.md, \"What the loop learns\")"),
 }
 _TABLES = {name: t.keys for name, t in TABLES.items()}
 _REQUIRED_TABLES = tuple(name for name, t in TABLES.items() if t.required)

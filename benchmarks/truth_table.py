@@ -65,7 +65,7 @@ from bat_opt.sim import world  # noqa: E402
 from bat_opt.sim.closed_loop import (LoopSettings, miss_source, planned_text, run_throw, simulate_learning,  # noqa: E402
                                      success_text, summarize, wilson)
 from bat_opt.sim.truth import with_truth  # noqa: E402
-from bat_opt.sim.worlds import TRUTHS, Sim, World, world_for  # noqa: E402
+from bat_opt.sim.worlds import Sim, World, world_for  # noqa: E402
 
 QUICK = os.environ.get("BAT_OPT_QUICK") == "1"
 OBJECTS = {"ball": "fig8a_pingpong.toml", "hexagon": "fig8b_hexagon.toml"}
