@@ -293,25 +293,26 @@ def plot_learning(curves, latency: float, path: Path, throws: int, seed: int, wi
 
     fig, (top, bottom) = plt.subplots(2, 1, figsize=(7.5, 6.0), sharex=True)
     for (obj, mode), th in curves.items():
-        i = np.arange(len(th))
+        i = np.arange(len(th)) + 1.0          # throw number, from 1 (a log axis)
         cal = np.array([t["calibration"] for t in th], dtype=float) * 1e3
         line, = top.plot(i, cal[:, 0], label=f"{obj}, {mode}")
         top.fill_between(i, cal[:, 0] - cal[:, 1], cal[:, 0] + cal[:, 1], color=line.get_color(), alpha=0.15)
         meas = [(k, t["offset_measured"] * 1e3) for k, t in enumerate(th) if t["offset_measured"] is not None]
         if meas:
-            top.plot(*zip(*meas), ".", color=line.get_color(), ms=2, alpha=0.4)
+            top.plot(*zip(*[(k + 1.0, v) for k, v in meas]), ".", color=line.get_color(), ms=2, alpha=0.4)
         planned = [(k, t["category"] == "success") for k, t in enumerate(th) if t["planned"]]
         if len(planned) >= window:
             k, ok = np.array(planned).T
             rate = np.convolve(ok.astype(float), np.ones(window) / window, mode="valid") * 100
-            bottom.plot(k[window - 1:], rate, color=line.get_color(), label=f"{obj}, {mode}")
+            bottom.plot(k[window - 1:] + 1.0, rate, color=line.get_color(), label=f"{obj}, {mode}")
     top.axhline(latency * 1e3, color="k", ls="--", lw=1, label="true camera latency")
+    top.set_xscale("log")                  # the learning happens in the first throws
     top.set_ylabel("timing offset learnt [ms]")
     top.set_ylim(-1.0, max(3 * latency * 1e3, 10.0))
     top.legend(fontsize=7, ncol=2)
     top.grid(alpha=0.3)
     bottom.set_ylabel(f"success, last {window} planned [%]")
-    bottom.set_xlabel("throw index")
+    bottom.set_xlabel("throw number")
     bottom.set_ylim(0, 102)
     bottom.grid(alpha=0.3)
     top.set_title(f"Learning from observed hits: realistic truth, {throws} throws, seed {seed} (dots: each hit's "
