@@ -457,7 +457,8 @@ def plot(pts, path: Path, throws: int, seed: int) -> None:
         for _, s in row:
             n, k = s["planned"], s["table_ii"]["success"]["count"]
             a, b = wilson(k, n)
-            p.append(100 * k / n), lo.append(100 * (k / n - a)), hi.append(100 * (b - k / n))
+            # the interval's ends round to within 1e-16 of k / n at 0 and 100 %: clip at 0
+            p.append(100 * k / n), lo.append(100 * max(k / n - a, 0.0)), hi.append(100 * max(b - k / n, 0.0))
         ax.errorbar(ks, p, yerr=[lo, hi], marker="o", capsize=3, label=src,
                     linestyle="--" if src.startswith("arm") else "-")
     ax.set_xlabel("scale of the source's default size (the others at their defaults)")
