@@ -86,6 +86,13 @@ NEWTON_ITERATIONS = 30
 # The model (bat_opt.model.drag.flight_derivative on components), the RK4 map and its Jacobian
 # --------------------------------------------------------------------------------------------
 
+def _substeps(dt: float, max_step: float) -> tuple[int, float]:
+    """The filter's RK4 steps over an interval dt [s]: ceil(|dt| / max_step) equal ones (at least
+    one), and their length."""
+    n = max(1, math.ceil(abs(dt) / max_step - SAME_TIME_TOL))
+    return n, dt / n
+
+
 def flight_step(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.02):
     """The filter's discrete map s(t) -> s(t + dt) and its exact Jacobian (6,) -> (6,), (6, 6),
     for the state s (x, y, vx, vy, angle, omega) [SI], dt [s], drag constant k [1/m],
@@ -93,8 +100,7 @@ def flight_step(s, dt: float, k: float, g: float = GRAVITY, max_step: float = 0.
 
     RK4 in ceil(dt / max_step) equal steps for the translation, exact for the rotation."""
     x, y, vx, vy, angle, omega = s.tolist() if isinstance(s, np.ndarray) else s
-    n = max(1, math.ceil(abs(dt) / max_step - SAME_TIME_TOL))
-    h = dt / n
+    n, h = _substeps(dt, max_step)
     u, (B, C) = rk4_step(x, y, vx, vy, h, k, g, math.sqrt, True)
     for _ in range(n - 1):
         u, (Bs, Cs) = rk4_step(*u, h, k, g, math.sqrt, True)
@@ -118,8 +124,7 @@ def flight_step_drag_factor(s, dt: float, k: float, g: float = GRAVITY, max_step
     k f); the column in f is the complex-step derivative of the same RK4 steps in f (the model is
     analytic in f and the velocity: ``cmath.sqrt`` continues |v|), exact to round-off."""
     x, y, vx, vy, angle, omega, f = s.tolist() if isinstance(s, np.ndarray) else s
-    n = max(1, math.ceil(abs(dt) / max_step - SAME_TIME_TOL))
-    h = dt / n
+    n, h = _substeps(dt, max_step)
     u, F = (x, y, vx, vy), np.eye(7)
     for _ in range(n):
         u_c, _ = rk4_step(*u, h, k * complex(f, COMPLEX_STEP), g, cmath.sqrt, False)
@@ -135,8 +140,7 @@ def flight_step_sigma(X: np.ndarray, dt: float, k: float, g: float = GRAVITY, ma
     """The filter's map s(t) -> s(t + dt) of many states at once, rows of X (m, 6) or, augmented with
     the drag factor, (m, 7) (drag constant k f): the unscented filter's sigma points. The same RK4
     steps as :func:`flight_step` (``rk4_step`` on arrays)."""
-    n = max(1, math.ceil(abs(dt) / max_step - SAME_TIME_TOL))
-    h = dt / n
+    n, h = _substeps(dt, max_step)
     kk = k * X[:, 6] if X.shape[1] > 6 else k
     u = (X[:, 0], X[:, 1], X[:, 2], X[:, 3])
     for _ in range(n):
@@ -145,6 +149,12 @@ def flight_step_sigma(X: np.ndarray, dt: float, k: float, g: float = GRAVITY, ma
     out[:, 0], out[:, 1], out[:, 2], out[:, 3] = u
     out[:, 4] = X[:, 4] + X[:, 5] * dt
     return out
+
+
+def flight_map(states: int):
+    """The filter's discrete map with its exact Jacobian for a state of ``states`` components:
+    :func:`flight_step` (6) or :func:`flight_step_drag_factor` (7, the drag factor appended)."""
+    return flight_step if states == 6 else flight_step_drag_factor
 
 
 #: the unscented transform's spread: sigma points at +-sqrt(n + lambda) times the columns of the
@@ -373,7 +383,8 @@ class Prediction(NamedTuple):
 # --------------------------------------------------------------------------------------------
 
 _POS = np.array([0, 1])
-_ALL = np.array([0, 1, 4])
+#: the state components the camera measures: x, y, angle
+MEASURED = np.array([0, 1, 4])
 
 
 class FlightEKF:
@@ -392,7 +403,7 @@ class FlightEKF:
         sp2 = max(c.sigma_position, SIGMA_POSITION_FLOOR) ** 2
         self._n = n = c.states
         self._r = np.zeros(n)
-        self._r[[0, 1, 4]] = sp2, sp2, max(c.sigma_angle, SIGMA_ANGLE_FLOOR) ** 2
+        self._r[MEASURED] = sp2, sp2, max(c.sigma_angle, SIGMA_ANGLE_FLOOR) ** 2
         self._gate = {m: chi2_quantile(c.gate_probability, m) for m in (1, 2, 3)}
         self._I = np.eye(n)
         self._q_dt, self._q = math.nan, None
@@ -559,13 +570,13 @@ class FlightEKF:
     def _update(self, t, zx, zy, za, pos_ok, ang_ok):
         s, P = self._s, self._P
         if pos_ok and ang_ok:
-            idx = _ALL
+            idx = MEASURED
             y = np.array([zx - s[0], zy - s[1], wrap_angle(za - s[4])])
         elif pos_ok:
             idx = _POS
             y = np.array([zx - s[0], zy - s[1]])
         else:
-            idx = _ALL[2:]
+            idx = MEASURED[2:]
             y = np.array([wrap_angle(za - s[4])])
         m = len(idx)
         R = np.diag(self._r[idx])
@@ -705,10 +716,7 @@ class FlightEKF:
 def _ekf_update(f: FlightEKF, s, P, dt):
     """The extended filter's time update: the RK4 map and its exact Jacobian F, P -> F P F^T + Q."""
     c = f.config
-    if len(s) == 6:
-        s, F = flight_step(s, dt, c.drag, c.g, c.max_step)
-    else:
-        s, F = flight_step_drag_factor(s, dt, c.drag, c.g, c.max_step)
+    s, F = flight_map(len(s))(s, dt, c.drag, c.g, c.max_step)
     P = F @ P @ F.T + f._Q(dt)
     return s, 0.5 * (P + P.T)
 

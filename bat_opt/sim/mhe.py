@@ -51,20 +51,15 @@ from collections import deque
 import numpy as np
 
 from bat_opt.sim.estimation import (
-    SIGMA_ANGLE_FLOOR,
-    SIGMA_POSITION_FLOOR,
+    MEASURED,
     EKFConfig,
     EstimationError,
     FlightEKF,
     StepResult,
     StepStatus,
-    flight_step,
-    flight_step_drag_factor,
+    flight_map,
     wrap_angle,
 )
-
-#: the measured components of the state: x, y, angle
-_MEASURED = [0, 1, 4]
 
 #: statuses after which the filter's estimate is a new track: the window starts again
 _NEW_TRACK = (StepStatus.INITIALISED, StepStatus.REINITIALISED, StepStatus.DIVERGED)
@@ -97,11 +92,8 @@ class FlightMHE(FlightEKF):
         self.solutions = 0              #: how often a window solution replaced the filter's estimate
         self.failures = 0               #: window solves that failed (the filter's update stood)
         super().__init__(config)
-        c = config
-        self._wz = np.array([max(c.sigma_position, SIGMA_POSITION_FLOOR) ** -2,
-                             max(c.sigma_position, SIGMA_POSITION_FLOOR) ** -2,
-                             max(c.sigma_angle, SIGMA_ANGLE_FLOOR) ** -2])
-        self._flow_step = flight_step if self._n == 6 else flight_step_drag_factor
+        self._wz = 1.0 / self._r[MEASURED]            # the filter's measurement variances, inverted
+        self._flow_step = flight_map(self._n)
 
     def reset(self) -> None:
         """Forget everything (a new throw), the window too."""
@@ -153,10 +145,10 @@ class FlightMHE(FlightEKF):
     def _normal_equations(self, X, Phi, Z, Wz, Ia, x0, xa):
         """The Gauss-Newton system A dx = b of the window cost linearised at x0."""
         n = self._n
-        r = Z - X[:, _MEASURED]
+        r = Z - X[:, MEASURED]
         r[:, 2] = wrap_angle(r[:, 2])
         r[Wz == 0.0] = 0.0                            # unmeasured components (NaN in Z)
-        J = Phi[:, _MEASURED, :].reshape(-1, n)       # (3 W, n)
+        J = Phi[:, MEASURED, :].reshape(-1, n)       # (3 W, n)
         Jw = J * Wz.reshape(-1, 1)
         d = x0 - xa
         d[4] = wrap_angle(d[4])
