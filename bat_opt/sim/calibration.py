@@ -78,8 +78,8 @@ class ObservedImpact:
 
 
 def _fit(rows, config):
-    fit = fit_frames([tuple(r) for r in rows], config)
-    return fit
+    """fit_frames of an array's rows (it sorts its frames, which arrays of rows cannot be)."""
+    return fit_frames([tuple(r) for r in rows], config)
 
 
 def _consistent(fit, config) -> bool:

@@ -509,7 +509,7 @@ def run_throw(problem: Problem, throw: world.HandThrow, settings: LoopSettings, 
         stamps = camera.frame_times(0.0, t_c + S.watch_after_hit)
         later = camera.observe(_AfterImpact(truth, after, t_c), stamps[stamps >= t_freeze],
                                np.random.default_rng([int(seed), POST_HIT_STREAM]))
-        _observe_impact(out, problem, ekf, np.vstack([frames[frames[:, 0] < t_freeze], later]), seg)
+        _observe_impact(out, problem, ekf, np.vstack([frames[frames[:, 0] < t_freeze], later]), seg, S.camera.rate)
     ideal = world.bat_truth(true_problem, state, theta, theta_dot, drag=true_drag, contact=S.contact, magnus=magnus)
     out.target_error_without_actuation = float(ideal.target_error) if ideal.touched else math.inf
     out.category_without_actuation = categorize(replace(out, touched=bool(ideal.touched),
@@ -557,15 +557,17 @@ def commanded_path(segment, t_hit: float):
     return at
 
 
-def _observe_impact(out: ThrowOutcome, problem: Problem, ekf: FlightEKF, frames, segment) -> None:
-    """Find the impact in the camera's ``frames`` (stamps) and this throw's timing offset: the
-    observed impact's stamp minus the time the commanded bat reached the point it was seen at."""
+def _observe_impact(out: ThrowOutcome, problem: Problem, ekf: FlightEKF, frames, segment, rate: float) -> None:
+    """Find the impact in the camera's ``frames`` (stamps; ``rate`` [Hz] the camera's frame rate)
+    and this throw's timing offset: the observed impact's stamp minus the time the commanded bat
+    reached the point it was seen at; and the restitution the impact shows."""
     cfg = replace(ekf.config, drag=ekf.drag, drag_factor_std=0.0)     # the throw's drag as estimated
     imp = calibration.detect_impact(frames, cfg, out.t_hit + out.timing_offset)
     if imp is None:
         return
     angle = imp.angle if math.isfinite(imp.angle) else 0.0
-    t_b = calibration.bat_contact_time(problem, commanded_path(segment, out.t_hit), out.t_hit, imp.point, angle)
+    command = commanded_path(segment, out.t_hit)
+    t_b = calibration.bat_contact_time(problem, command, out.t_hit, imp.point, angle)
     out.observed_impact = imp
     if t_b is None:
         return
@@ -573,15 +575,10 @@ def _observe_impact(out: ThrowOutcome, problem: Problem, ekf: FlightEKF, frames,
     out.timing_measured = (imp.t - t_b, imp.t_std)
     c = ekf.config
     omega = float(ekf.mean[5]) if c.measure_angle else 0.0      # a ball's spin is not seen
-    e = calibration.observed_restitution(problem, imp, commanded_path(segment, out.t_hit), t_b, omega,
-                                         calibration.fit_velocity_std(c.sigma_position, 1.0 / _frame_period(frames)))
+    e = calibration.observed_restitution(problem, imp, command, t_b, omega,
+                                         calibration.fit_velocity_std(c.sigma_position, rate))
     if e is not None:
         out.restitution_measured = e
-
-
-def _frame_period(frames) -> float:
-    """The camera's frame period [s]: the median interval of the stamps."""
-    return float(np.median(np.diff(np.asarray(frames, dtype=float)[:, 0])))
 
 
 #: the realistic truth's miss attribution, in order (the arm's own step follows: "actuation" for
