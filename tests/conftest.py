@@ -121,3 +121,16 @@ def run_on_terminal(argv, stdout=subprocess.DEVNULL, on_output=None, **popen):
     p.wait()
     os.close(master)
     return p, seen
+
+
+def random_throws(rng, n):
+    """Hand-throw-like states (x, y, vx, vy, angle, omega): 3-4 m away, 5-9 m/s at 20-50 deg, any
+    angle, spin +-15 rad/s (the flight filters' tests)."""
+    import math
+
+    out = []
+    for _ in range(n):
+        v, a = rng.uniform(5, 9), rng.uniform(math.radians(20), math.radians(50))
+        out.append((rng.uniform(3, 4), rng.uniform(-0.2, 0.6), -v * math.cos(a), v * math.sin(a),
+                    rng.uniform(0, 2 * math.pi), rng.uniform(-15, 15)))
+    return out

@@ -17,6 +17,7 @@ import numpy as np
 import pytest
 from scipy.stats import chi2
 
+from conftest import random_throws
 from bat_opt.model import drag as W
 from bat_opt.sim import world
 from bat_opt.sim.estimation import (ConvergenceThreshold, EKFConfig, EstimationError, FlightEKF,
@@ -54,14 +55,6 @@ def angle_error(e):
     return e
 
 
-def random_throws(rng, n):
-    """Hand-throw-like states: 3-4 m away, 5-9 m/s at 20-50 deg, any angle, spin +-15 rad/s."""
-    out = []
-    for _ in range(n):
-        v, a = rng.uniform(5, 9), rng.uniform(math.radians(20), math.radians(50))
-        out.append((rng.uniform(3, 4), rng.uniform(-0.2, 0.6), -v * math.cos(a), v * math.sin(a),
-                    rng.uniform(0, 2 * math.pi), rng.uniform(-15, 15)))
-    return out
 
 
 # --- the model -------------------------------------------------------------------------------

@@ -15,6 +15,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import random_throws
 from bat_opt.model import drag as W
 from bat_opt.sim import world
 from bat_opt.sim.estimation import (
@@ -45,14 +46,6 @@ def run(f, frames):
     return [f.step(r[0], r[1:]) for r in frames]
 
 
-def random_throws(rng, n):
-    """Hand-throw-like states (tests/sim/test_estimation.py's): 3-4 m away, 5-9 m/s at 20-50 deg."""
-    out = []
-    for _ in range(n):
-        v, a = rng.uniform(5, 9), rng.uniform(math.radians(20), math.radians(50))
-        out.append((rng.uniform(3, 4), rng.uniform(-0.2, 0.6), -v * math.cos(a), v * math.sin(a),
-                    rng.uniform(0, 2 * math.pi), rng.uniform(-15, 15)))
-    return out
 
 
 def true_flight(state, factor):
